@@ -69,6 +69,10 @@ pub fn polar_decompose(a: &DMat3) -> Option<(DMat3, DMat3)> {
     Some((r, s))
 }
 
+/// `|AᵀA − I|` below which [`split_rigid`] takes `A` as a rotation as it stands (single-precision
+/// rotations are orthogonal to about 1e-7).
+const NEAR_ORTHOGONAL: f64 = 1e-6;
+
 /// Splits an affine 4×4 transform into its rigid factor and stretch (see the module docs).
 ///
 /// Returns `None` for a non-finite, singular, mirroring or projective matrix (last row not
@@ -79,9 +83,19 @@ pub fn split_rigid(m: &DMat4) -> Option<RigidSplit> {
     if (row3 - glam::DVec4::W).abs().max_element() > 1e-9 {
         return None;
     }
-    let (r, stretch) = polar_decompose(&DMat3::from_mat4(*m))?;
+    let a = DMat3::from_mat4(*m);
+    let translation = m.w_axis.truncate();
+    // Fast path for the common case, a rotation up to float round-off (AᵀA = I, det A > 0):
+    // its nearest rotation is itself, so the Newton iteration is skipped. Skinning calls this
+    // for every joint of every frame.
+    if a.is_finite() && max_abs_diff(&(a.transpose() * a), &DMat3::IDENTITY) <= NEAR_ORTHOGONAL && a.determinant() > 0.0 {
+        let rotation = DQuat::from_mat3(&a).normalize();
+        let s = DMat3::from_quat(rotation).transpose() * a;
+        return Some(RigidSplit { rotation, translation, stretch: (s + s.transpose()) * 0.5 });
+    }
+    let (r, stretch) = polar_decompose(&a)?;
     let rotation = DQuat::from_mat3(&r).normalize();
-    Some(RigidSplit { rotation, translation: m.w_axis.truncate(), stretch })
+    Some(RigidSplit { rotation, translation, stretch })
 }
 
 #[cfg(test)]
@@ -96,6 +110,21 @@ mod tests {
         assert!(s.is_rigid(1e-12));
         assert!(s.rotation.abs_diff_eq(q, 1e-12) || s.rotation.abs_diff_eq(-q, 1e-12));
         assert_eq!(s.translation, DVec3::new(1.0, 2.0, 3.0));
+    }
+
+    #[test]
+    fn near_rotations_take_the_fast_path_with_the_newton_result() {
+        for i in 0..64 {
+            let t = f64::from(i);
+            let axis = DVec3::new(t.sin(), (1.3 * t).cos(), 0.5 + (0.7 * t).sin()).normalize();
+            // Rounded to f32, as skinning matrices arrive: orthogonal to ~1e-7 only.
+            let m = glam::Mat4::from_rotation_translation(glam::Quat::from_axis_angle(axis.as_vec3(), (0.37 * t) as f32), glam::Vec3::X).as_dmat4();
+            let fast = split_rigid(&m).unwrap();
+            let (r, s) = polar_decompose(&DMat3::from_mat4(m)).unwrap();
+            assert!(DMat3::from_quat(fast.rotation).abs_diff_eq(r, 1e-6), "{i}");
+            assert!(fast.stretch.abs_diff_eq(s, 1e-6), "{i}");
+            assert!(fast.is_rigid(1e-6));
+        }
     }
 
     #[test]

@@ -124,44 +124,177 @@ unsafe fn splat<W: WeightValue>(p: *const W) -> __m256 {
     }
 }
 
-/// The K palette entries of one vertex, as float pointers.
+/// Byte offsets of the K palette entries one vertex blends, each in the hemisphere of the
+/// vertex's first rotation. The DQS and CoR palettes hold every joint twice, as is (entry `b`)
+/// and with its rotation negated (entry `J + b`, the same rotation), so aligning a joint is
+/// choosing its copy: `table` is the frame's `[J, J]` table of those choices as byte offsets
+/// ([`super::engine::hemisphere_offsets`]), one load per influence. When it is empty (many
+/// joints) the sign of `dot(q_b, q_first)` is taken here from the rotations at `rot`
+/// (`rot_stride` floats apart).
 #[inline(always)]
-unsafe fn entries<const K: usize, I: JointIndex, P>(palette: *const P, idx: *const I) -> [*const f32; K] {
-    let mut e = [std::ptr::null(); K];
-    for (i, e) in e.iter_mut().enumerate() {
-        *e = palette.add((*idx.add(i)).index()) as *const f32;
-    }
-    e
-}
-
-/// The K blend weights of one vertex in all lanes, each with the sign of `dot(q_i, q_first)`:
-/// every joint rotation is taken in the hemisphere of the vertex's first one before blending.
-/// `signs` is the frame's `[J, J]` table of those signs ([`super::engine::hemisphere_signs`]),
-/// broadcast from memory like the weights; when it is empty (many joints) the dots are taken
-/// here from lanes 0..3 at the `quats` pointers.
-#[inline(always)]
-unsafe fn aligned_splats<const K: usize, I: JointIndex, W: WeightValue>(
-    val: *const W,
+unsafe fn aligned_offsets<const K: usize, I: JointIndex>(
     idx: *const I,
-    signs: &[f32],
+    table: &[u32],
     num_joints: usize,
-    quats: &[*const f32; K],
-) -> [__m256; K] {
-    let mut out = [_mm256_setzero_ps(); K];
-    if signs.is_empty() {
-        let q0 = _mm_load_ps(quats[0]);
-        for (i, o) in out.iter_mut().enumerate() {
-            let w = (*val.add(i)).weight();
-            *o = _mm256_set1_ps(if i == 0 { w } else { w.copysign(_mm_cvtss_f32(dot4(_mm_load_ps(quats[i]), q0))) });
+    rot: *const f32,
+    rot_stride: usize,
+    entry_bytes: usize,
+) -> [usize; K] {
+    let mut off = [0usize; K];
+    let first = (*idx).index();
+    off[0] = first * entry_bytes;
+    if table.is_empty() {
+        let q0 = _mm_loadu_ps(rot.add(first * rot_stride));
+        for (i, o) in off.iter_mut().enumerate().skip(1) {
+            let b = (*idx.add(i)).index();
+            let flip = _mm_cvtss_f32(dot4(_mm_loadu_ps(rot.add(b * rot_stride)), q0)).is_sign_negative();
+            *o = (b + if flip { num_joints } else { 0 }) * entry_bytes;
         }
     } else {
-        let row = signs.as_ptr().add((*idx).index() * num_joints);
-        out[0] = splat(val);
-        for i in 1..K {
-            out[i] = _mm256_mul_ps(splat(val.add(i)), _mm256_broadcast_ss(&*row.add((*idx.add(i)).index())));
+        let row = table.as_ptr().add(first * num_joints);
+        for (i, o) in off.iter_mut().enumerate().skip(1) {
+            *o = *row.add((*idx.add(i)).index()) as usize;
         }
     }
-    out
+    off
+}
+
+// ---- eight vertices at a time (structure of arrays) ----
+//
+// DQS and CoR do most of their work after the blend: normalise, two or four cross products.
+// Done one vertex per 128-bit register that is mostly shuffles; done for eight vertices at
+// once, with one register per component, it is plain multiply-adds. The blended values are
+// transposed into that form (in-lane shuffles only), and the points are read and written as
+// three registers of eight xyz triples.
+
+/// Eight points `[x, y, z]` from `p[0..8]` (reads exactly 96 bytes) as `(x, y, z)`, lane `j`
+/// holding point `j`.
+#[inline(always)]
+unsafe fn load_points8(p: *const [f32; 3]) -> (__m256, __m256, __m256) {
+    let f = p as *const f32;
+    // m03 = x0 y0 z0 x1 | x4 y4 z4 x5,  m14 = y1 z1 x2 y2 | y5 z5 x6 y6,  m25 = z2 x3 y3 z3 | z6 x7 y7 z7
+    let m03 = _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(_mm_loadu_ps(f)), _mm_loadu_ps(f.add(12)));
+    let m14 = _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(_mm_loadu_ps(f.add(4))), _mm_loadu_ps(f.add(16)));
+    let m25 = _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(_mm_loadu_ps(f.add(8))), _mm_loadu_ps(f.add(20)));
+    let xy = _mm256_shuffle_ps::<0b10_01_11_10>(m14, m25); // x2 y2 x3 y3
+    let yz = _mm256_shuffle_ps::<0b01_00_10_01>(m03, m14); // y0 z0 y1 z1
+    let x = _mm256_shuffle_ps::<0b10_00_11_00>(m03, xy); // x0 x1 x2 x3
+    let y = _mm256_shuffle_ps::<0b11_01_10_00>(yz, xy); // y0 y1 y2 y3
+    let z = _mm256_shuffle_ps::<0b11_00_11_01>(yz, m25); // z0 z1 z2 z3
+    (x, y, z)
+}
+
+/// Writes eight points (lane `j` of `x`, `y`, `z` is point `j`) to `out[0..8]`, exactly 96 bytes.
+#[inline(always)]
+unsafe fn store_points8(out: *mut [f32; 3], x: __m256, y: __m256, z: __m256) {
+    let f = out as *mut f32;
+    let xy = _mm256_shuffle_ps::<0b10_00_10_00>(x, y); // x0 x2 y0 y2
+    let yz = _mm256_shuffle_ps::<0b11_01_11_01>(y, z); // y1 y3 z1 z3
+    let zx = _mm256_shuffle_ps::<0b11_01_10_00>(z, x); // z0 z2 x1 x3
+    let m03 = _mm256_shuffle_ps::<0b10_00_10_00>(xy, zx); // x0 y0 z0 x1
+    let m14 = _mm256_shuffle_ps::<0b11_01_10_00>(yz, xy); // y1 z1 x2 y2
+    let m25 = _mm256_shuffle_ps::<0b11_01_11_01>(zx, yz); // z2 x3 y3 z3
+    _mm_storeu_ps(f, _mm256_castps256_ps128(m03));
+    _mm_storeu_ps(f.add(4), _mm256_castps256_ps128(m14));
+    _mm_storeu_ps(f.add(8), _mm256_castps256_ps128(m25));
+    _mm_storeu_ps(f.add(12), _mm256_extractf128_ps::<1>(m03));
+    _mm_storeu_ps(f.add(16), _mm256_extractf128_ps::<1>(m14));
+    _mm_storeu_ps(f.add(20), _mm256_extractf128_ps::<1>(m25));
+}
+
+/// Transposes four 4-lane rows per 128-bit half: on return `r[c]` lane `j` (`j < 4`) is lane
+/// `c` of the input `r[j]`'s low half, and lane `4 + j` that of its high half.
+#[inline(always)]
+unsafe fn transpose4x2(r: &mut [__m256; 4]) {
+    let t0 = _mm256_unpacklo_ps(r[0], r[1]); // a0 b0 a1 b1
+    let t1 = _mm256_unpackhi_ps(r[0], r[1]); // a2 b2 a3 b3
+    let t2 = _mm256_unpacklo_ps(r[2], r[3]); // c0 d0 c1 d1
+    let t3 = _mm256_unpackhi_ps(r[2], r[3]); // c2 d2 c3 d3
+    r[0] = _mm256_shuffle_ps::<0b01_00_01_00>(t0, t2);
+    r[1] = _mm256_shuffle_ps::<0b11_10_11_10>(t0, t2);
+    r[2] = _mm256_shuffle_ps::<0b01_00_01_00>(t1, t3);
+    r[3] = _mm256_shuffle_ps::<0b11_10_11_10>(t1, t3);
+}
+
+/// An 8×8 transpose of eight dual quaternions `[r | d]` (vertex `j` in `q[j]`) into
+/// `[rx, ry, rz, rw, dx, dy, dz, dw]`, lane `j` of each holding vertex `j`.
+#[inline(always)]
+unsafe fn transpose_dq8(q: &[__m256; 8]) -> [__m256; 8] {
+    // Row j < 4: [r of vertex j | r of vertex j + 4], and the same for d.
+    let mut r = [_mm256_setzero_ps(); 4];
+    let mut d = [_mm256_setzero_ps(); 4];
+    for j in 0..4 {
+        r[j] = _mm256_permute2f128_ps::<0x20>(q[j], q[j + 4]);
+        d[j] = _mm256_permute2f128_ps::<0x31>(q[j], q[j + 4]);
+    }
+    transpose4x2(&mut r);
+    transpose4x2(&mut d);
+    [r[0], r[1], r[2], r[3], d[0], d[1], d[2], d[3]]
+}
+
+/// Three lanes-wise vectors, the SoA form of eight 3-vectors.
+#[derive(Clone, Copy)]
+struct V8 {
+    x: __m256,
+    y: __m256,
+    z: __m256,
+}
+
+impl V8 {
+    #[inline(always)]
+    unsafe fn cross(self, b: V8) -> V8 {
+        V8 {
+            x: _mm256_fmsub_ps(self.y, b.z, _mm256_mul_ps(self.z, b.y)),
+            y: _mm256_fmsub_ps(self.z, b.x, _mm256_mul_ps(self.x, b.z)),
+            z: _mm256_fmsub_ps(self.x, b.y, _mm256_mul_ps(self.y, b.x)),
+        }
+    }
+    #[inline(always)]
+    unsafe fn add(self, b: V8) -> V8 {
+        V8 { x: _mm256_add_ps(self.x, b.x), y: _mm256_add_ps(self.y, b.y), z: _mm256_add_ps(self.z, b.z) }
+    }
+    #[inline(always)]
+    unsafe fn sub(self, b: V8) -> V8 {
+        V8 { x: _mm256_sub_ps(self.x, b.x), y: _mm256_sub_ps(self.y, b.y), z: _mm256_sub_ps(self.z, b.z) }
+    }
+    /// `s · self + b`.
+    #[inline(always)]
+    unsafe fn mul_add(self, s: __m256, b: V8) -> V8 {
+        V8 { x: _mm256_fmadd_ps(s, self.x, b.x), y: _mm256_fmadd_ps(s, self.y, b.y), z: _mm256_fmadd_ps(s, self.z, b.z) }
+    }
+    /// `s · self − t · b`.
+    #[inline(always)]
+    unsafe fn mul_sub(self, s: __m256, b: V8, t: __m256) -> V8 {
+        V8 {
+            x: _mm256_fmsub_ps(s, self.x, _mm256_mul_ps(t, b.x)),
+            y: _mm256_fmsub_ps(s, self.y, _mm256_mul_ps(t, b.y)),
+            z: _mm256_fmsub_ps(s, self.z, _mm256_mul_ps(t, b.z)),
+        }
+    }
+    #[inline(always)]
+    unsafe fn load(p: *const [f32; 3]) -> V8 {
+        let (x, y, z) = load_points8(p);
+        V8 { x, y, z }
+    }
+    #[inline(always)]
+    unsafe fn store(self, p: *mut [f32; 3]) {
+        store_points8(p, self.x, self.y, self.z)
+    }
+}
+
+/// `2 / |q|²` of the four lanes-wise components (zero stays finite).
+#[inline(always)]
+unsafe fn two_over_norm2(x: __m256, y: __m256, z: __m256, w: __m256) -> __m256 {
+    let n2 = _mm256_fmadd_ps(x, x, _mm256_fmadd_ps(y, y, _mm256_fmadd_ps(z, z, _mm256_mul_ps(w, w))));
+    _mm256_div_ps(_mm256_set1_ps(2.0), _mm256_max_ps(n2, _mm256_set1_ps(1e-30)))
+}
+
+/// Rotation of `x` by the unnormalised quaternion `(u, w)` with `s = 2 / |q|²`:
+/// `x + s·(u × (u × x) + w (u × x))`.
+#[inline(always)]
+unsafe fn rotate8(u: V8, w: __m256, s: __m256, x: V8) -> V8 {
+    let a = u.cross(x);
+    a.mul_add(w, u.cross(a)).mul_add(s, x)
 }
 
 // ---- LBS ----
@@ -241,13 +374,27 @@ unsafe fn cross_yzx(u: __m128, u_yzx: __m128, b: __m128) -> __m128 {
     yzx(_mm_fmsub_ps(u, yzx(b), _mm_mul_ps(u_yzx, b)))
 }
 
-/// DQS over one chunk, every joint rigid: `v' = R(r̂) v + t`, `n' = R(r̂) n`; `signs` as in
-/// [`aligned_splats`].
+/// The hemisphere-aligned, weighted sum of one vertex's dual quaternions (not normalised);
+/// `pal` holds `2J` entries (see [`aligned_offsets`]).
+#[inline(always)]
+unsafe fn blend_dq<const K: usize, I: JointIndex, W: WeightValue>(pal: *const Dq8, num_joints: usize, table: &[u32], iv: *const I, wv: *const W) -> __m256 {
+    let off = aligned_offsets::<K, I>(iv, table, num_joints, pal as *const f32, 8, std::mem::size_of::<Dq8>());
+    let base = pal as *const u8;
+    let mut acc = _mm256_mul_ps(splat(wv), _mm256_load_ps(base.add(off[0]) as *const f32));
+    for i in 1..K {
+        acc = _mm256_fmadd_ps(splat(wv.add(i)), _mm256_load_ps(base.add(off[i]) as *const f32), acc);
+    }
+    acc
+}
+
+/// DQS over one chunk, every joint rigid: `v' = R(r̂) v + t`, `n' = R(r̂) n`. `palette` holds
+/// `2J` entries and `table` is as in [`aligned_offsets`]. Eight vertices at a time in SoA form,
+/// the last `m mod 8` one by one.
 #[target_feature(enable = "avx2,fma")]
 #[allow(clippy::too_many_arguments)]
 pub(crate) unsafe fn dqs<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     palette: &[Dq8],
-    signs: &[f32],
+    table: &[u32],
     pos: &[[f32; 3]],
     nrm: &[[f32; 3]],
     idx: &[I],
@@ -256,15 +403,28 @@ pub(crate) unsafe fn dqs<const K: usize, const N: bool, I: JointIndex, W: Weight
     out_n: &mut [[f32; 3]],
 ) {
     let m = pos.len();
+    let j = palette.len() / 2;
     let (pal, idx, val) = (palette.as_ptr(), idx.as_ptr(), val.as_ptr());
-    for v in 0..m {
-        let iv = idx.add(v * K);
-        let dq = entries::<K, I, Dq8>(pal, iv);
-        let w = aligned_splats::<K, I, W>(val.add(v * K), iv, signs, palette.len(), &dq);
-        let mut acc = _mm256_setzero_ps();
-        for i in 0..K {
-            acc = _mm256_fmadd_ps(w[i], _mm256_load_ps(dq[i]), acc);
+    let mut v = 0;
+    while v + 8 <= m {
+        let mut q = [_mm256_setzero_ps(); 8];
+        for (l, q) in q.iter_mut().enumerate() {
+            *q = blend_dq::<K, I, W>(pal, j, table, idx.add((v + l) * K), val.add((v + l) * K));
         }
+        let [rx, ry, rz, rw, dx, dy, dz, dw] = transpose_dq8(&q);
+        let s = two_over_norm2(rx, ry, rz, rw);
+        let u = V8 { x: rx, y: ry, z: rz };
+        // v' = p + s·(u × a + r_w a − d_w u), a = u × p + d_u (as in `apply_dq`).
+        let p = V8::load(pos.as_ptr().add(v));
+        let a = u.cross(p).add(V8 { x: dx, y: dy, z: dz });
+        u.cross(a).add(a.mul_sub(rw, u, dw)).mul_add(s, p).store(out_p.as_mut_ptr().add(v));
+        if N {
+            rotate8(u, rw, s, V8::load(nrm.as_ptr().add(v))).store(out_n.as_mut_ptr().add(v));
+        }
+        v += 8;
+    }
+    for v in v..m {
+        let acc = blend_dq::<K, I, W>(pal, j, table, idx.add(v * K), val.add(v * K));
         let (r, d) = (_mm256_castps256_ps128(acc), _mm256_extractf128_ps::<1>(acc));
         let ws = _mm256_permute_ps::<0xFF>(acc);
         let (rw, dw) = (_mm256_castps256_ps128(ws), _mm256_extractf128_ps::<1>(ws));
@@ -282,14 +442,48 @@ pub(crate) unsafe fn dqs<const K: usize, const N: bool, I: JointIndex, W: Weight
 
 // ---- CoR ----
 
-/// CoR over one chunk: `v' = R(q̂)(v − c) + (Σ wᵢ Eᵢ) c`, `n' = R(q̂) n`; `centres` `[m]`,
-/// `signs` as in [`aligned`].
+/// One vertex's CoR blend from the packed palette (see [`cor`]): the hemisphere-aligned
+/// weighted sum of its rotations `q` (not normalised), and its centre of rotation `c` moved by
+/// the blended LBS matrix (lane 3 is not meaningful).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn blend_cor<const K: usize, I: JointIndex, W: WeightValue>(
+    packed: *const Affine16,
+    quats: *const Q4,
+    num_joints: usize,
+    table: &[u32],
+    iv: *const I,
+    wv: *const W,
+    c: __m128,
+) -> (__m128, __m128) {
+    let off = aligned_offsets::<K, I>(iv, table, num_joints, quats as *const f32, 4, std::mem::size_of::<Affine16>());
+    let base = packed as *const u8;
+    let (mut a01, mut a23) = (_mm256_setzero_ps(), _mm256_setzero_ps());
+    for i in 0..K {
+        let e = base.add(off[i]) as *const f32;
+        let w = splat(wv.add(i));
+        a01 = _mm256_fmadd_ps(w, _mm256_load_ps(e), a01);
+        a23 = _mm256_fmadd_ps(w, _mm256_load_ps(e.add(8)), a23);
+    }
+    // The rotation is in the columns' fourth lanes: [c0.w, c1.w, c2.w, c3.w].
+    let ws = _mm256_shuffle_ps::<0xFF>(a01, a23);
+    let q = _mm_blend_ps::<0b1010>(_mm256_castps256_ps128(ws), _mm256_extractf128_ps::<1>(ws));
+    (q, apply_affine(a01, a23, c))
+}
+
+/// CoR over one chunk: `v' = R(q̂)(v − c) + (Σ wᵢ Eᵢ) c`, `n' = R(q̂) n`; `centres` `[m]`.
+///
+/// `packed` holds `2J` entries, each joint's LBS matrix (column-major) with its rotation
+/// quaternion in the columns' fourth lanes (which an affine matrix spends on `0 0 0 1`), as is
+/// and with the quaternion negated; so one blend of 16 lanes gives both the blended matrix and
+/// the blended rotation. `quats` `[J]` and `table` are as in [`aligned_offsets`]. Eight vertices
+/// at a time in SoA form for the rotation, the last `m mod 8` one by one.
 #[target_feature(enable = "avx2,fma")]
 #[allow(clippy::too_many_arguments)]
 pub(crate) unsafe fn cor<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
+    packed: &[Affine16],
     quats: &[Q4],
-    signs: &[f32],
-    affine: &[Affine16],
+    table: &[u32],
     centres: &[[f32; 3]],
     pos: &[[f32; 3]],
     nrm: &[[f32; 3]],
@@ -299,20 +493,35 @@ pub(crate) unsafe fn cor<const K: usize, const N: bool, I: JointIndex, W: Weight
     out_n: &mut [[f32; 3]],
 ) {
     let m = pos.len();
-    let (qp, ap, idx, val) = (quats.as_ptr(), affine.as_ptr(), idx.as_ptr(), val.as_ptr());
-    for v in 0..m {
-        let iv = idx.add(v * K);
-        let w = weights::<K, W>(val.add(v * K));
-        let qs = entries::<K, I, Q4>(qp, iv);
-        let ws = aligned_splats::<K, I, W>(val.add(v * K), iv, signs, quats.len(), &qs);
-        let mut q = _mm_setzero_ps();
-        for i in 0..K {
-            q = _mm_fmadd_ps(_mm256_castps256_ps128(ws[i]), _mm_load_ps(qs[i]), q);
+    let j = quats.len();
+    let (pp, qp, idx, val, cp) = (packed.as_ptr(), quats.as_ptr(), idx.as_ptr(), val.as_ptr(), centres.as_ptr());
+    let mut v = 0;
+    while v + 8 <= m {
+        let (mut q, mut moved) = ([_mm_setzero_ps(); 8], [_mm_setzero_ps(); 8]);
+        for l in 0..8 {
+            (q[l], moved[l]) = blend_cor::<K, I, W>(pp, qp, j, table, idx.add((v + l) * K), val.add((v + l) * K), point(cp, v + l, m));
         }
+        // Lane l of each component register is vertex v + l.
+        let (mut qt, mut mt) = ([_mm256_setzero_ps(); 4], [_mm256_setzero_ps(); 4]);
+        for r in 0..4 {
+            qt[r] = _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(q[r]), q[r + 4]);
+            mt[r] = _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(moved[r]), moved[r + 4]);
+        }
+        transpose4x2(&mut qt);
+        transpose4x2(&mut mt);
+        let (u, qw) = (V8 { x: qt[0], y: qt[1], z: qt[2] }, qt[3]);
+        let s = two_over_norm2(qt[0], qt[1], qt[2], qt[3]);
+        let rel = V8::load(pos.as_ptr().add(v)).sub(V8::load(cp.add(v)));
+        rotate8(u, qw, s, rel).add(V8 { x: mt[0], y: mt[1], z: mt[2] }).store(out_p.as_mut_ptr().add(v));
+        if N {
+            rotate8(u, qw, s, V8::load(nrm.as_ptr().add(v))).store(out_n.as_mut_ptr().add(v));
+        }
+        v += 8;
+    }
+    for v in v..m {
+        let c = point(cp, v, m);
+        let (q, moved) = blend_cor::<K, I, W>(pp, qp, j, table, idx.add(v * K), val.add(v * K), c);
         let s = _mm_div_ps(_mm_set1_ps(2.0), _mm_max_ps(dot4(q, q), _mm_set1_ps(1e-30)));
-        let (a01, a23) = blend_affine::<K, I>(ap, iv, &w);
-        let c = point(centres.as_ptr(), v, m);
-        let moved = apply_affine(a01, a23, c);
         let (qw, q_yzx) = (_mm_permute_ps::<0xFF>(q), yzx(q));
         // Rotation of x by q/|q|: x + s·(u × (u × x) + q_w (u × x)).
         let rotate = |x: __m128| {

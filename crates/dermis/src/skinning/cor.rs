@@ -286,26 +286,44 @@ pub fn compute_centres(positions: &[[f32; 3]], faces: Option<&[[u32; 3]]>, weigh
     centres_of_rotation(positions, faces, &view, options)
 }
 
-/// Skins all vertices about their centres.
-/// `signs`: the frame's hemisphere table ([`super::engine::hemisphere_signs`]), used by the
-/// hand-vectorised kernel.
+/// Skins all vertices about their centres. The hand-vectorised kernel reads the packed palette `packed` `[2J]` ([`fill_packed`]) and
+/// the frame's hemisphere table `offsets` ([`super::engine::hemisphere_offsets`]); the portable
+/// one reads `quats` and `affine` `[J]`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn run(
     inputs: &Inputs<'_>,
     quats: &[Q4],
-    signs: &[f32],
     affine: &[Affine16],
+    packed: &[Affine16],
+    offsets: &[u32],
     centres: &[[f32; 3]],
     out_positions: &mut [[f32; 3]],
     out_normals: Option<&mut [[f32; 3]]>,
 ) {
     match inputs.isa {
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => dispatch!(inputs, out_positions, out_normals, kernel_avx2, (quats, signs, affine, centres)),
+        Isa::Avx2 => dispatch!(inputs, out_positions, out_normals, kernel_avx2, (packed, quats, offsets, centres)),
         Isa::Baseline => {
-            let _ = signs;
+            let _ = (packed, offsets);
             dispatch!(inputs, out_positions, out_normals, kernel, (quats, affine, centres))
         }
+    }
+}
+
+/// The packed CoR palette `[2J]` of the hand-vectorised kernel: each joint's LBS matrix
+/// (column-major) with its rotation quaternion `xyzw` in the fourth lanes of the four columns,
+/// which an affine matrix spends on `0 0 0 1`; then the same `J` entries with the quaternion
+/// negated (see [`super::avx2::cor`]).
+pub(crate) fn fill_packed(affine: &[Affine16], quats: &[Q4], out: &mut Vec<Affine16>) {
+    out.clear();
+    for sign in [1.0f32, -1.0] {
+        out.extend(affine.iter().zip(quats).map(|(a, q)| {
+            let mut e = a.0;
+            for c in 0..4 {
+                e[4 * c + 3] = sign * q.0[c];
+            }
+            Affine16(e)
+        }));
     }
 }
 
@@ -314,7 +332,7 @@ pub(crate) fn run(
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn kernel_avx2<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
-    (quats, signs, affine, centres): (&[Q4], &[f32], &[Affine16], &[[f32; 3]]),
+    (packed, quats, offsets, centres): (&[Affine16], &[Q4], &[u32], &[[f32; 3]]),
     start: usize,
     pos: &[[f32; 3]],
     nrm: &[[f32; 3]],
@@ -325,7 +343,7 @@ fn kernel_avx2<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
 ) {
     let centres = &centres[start..start + pos.len()];
     // SAFETY: dispatched only for `Isa::Avx2` (detected at run time); indices validated < J.
-    unsafe { super::avx2::cor::<K, N, I, W>(quats, signs, affine, centres, pos, nrm, idx, val, out_p, out_n) }
+    unsafe { super::avx2::cor::<K, N, I, W>(packed, quats, offsets, centres, pos, nrm, idx, val, out_p, out_n) }
 }
 
 /// Hemisphere-aligned, normalised blend of the vertex's joint rotations.

@@ -35,14 +35,15 @@ pub(crate) fn fill_palette(splits: &[RigidSplit], dq: &mut Vec<Dq8>, stretch: Op
 }
 
 /// Rigid frames.
-/// `signs`: the frame's hemisphere table ([`super::engine::hemisphere_signs`]), used by the
-/// hand-vectorised kernel.
-pub(crate) fn run_rigid(inputs: &Inputs<'_>, dq: &[Dq8], signs: &[f32], out_positions: &mut [[f32; 3]], out_normals: Option<&mut [[f32; 3]]>) {
+/// The hand-vectorised kernel reads `dq` `[2J]` (each joint also with its rotation negated) and
+/// the frame's hemisphere table `offsets` ([`super::engine::hemisphere_offsets`]); the portable
+/// one reads the first `J` entries.
+pub(crate) fn run_rigid(inputs: &Inputs<'_>, dq: &[Dq8], offsets: &[u32], out_positions: &mut [[f32; 3]], out_normals: Option<&mut [[f32; 3]]>) {
     match inputs.isa {
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => dispatch!(inputs, out_positions, out_normals, kernel_rigid_avx2, (dq, signs)),
+        Isa::Avx2 => dispatch!(inputs, out_positions, out_normals, kernel_rigid_avx2, (dq, offsets)),
         Isa::Baseline => {
-            let _ = signs;
+            let _ = offsets;
             dispatch!(inputs, out_positions, out_normals, kernel_rigid, (dq))
         }
     }
@@ -53,7 +54,7 @@ pub(crate) fn run_rigid(inputs: &Inputs<'_>, dq: &[Dq8], signs: &[f32], out_posi
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn kernel_rigid_avx2<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
-    (dq, signs): (&[Dq8], &[f32]),
+    (dq, offsets): (&[Dq8], &[u32]),
     _start: usize,
     pos: &[[f32; 3]],
     nrm: &[[f32; 3]],
@@ -63,7 +64,7 @@ fn kernel_rigid_avx2<const K: usize, const N: bool, I: JointIndex, W: WeightValu
     out_n: &mut [[f32; 3]],
 ) {
     // SAFETY: dispatched only for `Isa::Avx2` (detected at run time); indices validated < J.
-    unsafe { super::avx2::dqs::<K, N, I, W>(dq, signs, pos, nrm, idx, val, out_p, out_n) }
+    unsafe { super::avx2::dqs::<K, N, I, W>(dq, offsets, pos, nrm, idx, val, out_p, out_n) }
 }
 
 /// Frames where some joint scales or shears.

@@ -166,7 +166,8 @@ pub struct Scratch {
     pub(crate) quats: Vec<Q4>,
     pub(crate) splits: Vec<RigidSplit>,
     pub(crate) set_centres: Vec<[f32; 3]>,
-    pub(crate) signs: Vec<f32>,
+    pub(crate) offsets: Vec<u32>,
+    pub(crate) cor_packed: Vec<Affine16>,
 }
 
 /// The instruction set the kernels were compiled for at run time.
@@ -618,8 +619,13 @@ impl<'a> Skinner<'a> {
                 let rigid = scratch.splits.iter().all(|s| s.is_rigid(DQS_RIGID_TOLERANCE));
                 dqs::fill_palette(&scratch.splits, &mut scratch.dq, if rigid { None } else { Some(&mut scratch.stretch) });
                 if rigid {
-                    hemisphere_signs(&scratch.dq, |d| [d.0[0], d.0[1], d.0[2], d.0[3]], self.per_vertex_dots(), self.isa, &mut scratch.signs);
-                    dqs::run_rigid(&inputs, &scratch.dq, &scratch.signs, out_positions, out_normals);
+                    if self.isa != Isa::Baseline {
+                        let first = scratch.dq.len();
+                        scratch.dq.extend_from_within(..);
+                        scratch.dq[first..].iter_mut().for_each(|d| d.0 = d.0.map(|x| -x));
+                    }
+                    hemisphere_offsets(&scratch.dq[..self.num_joints], |d| [d.0[0], d.0[1], d.0[2], d.0[3]], std::mem::size_of::<Dq8>(), self.per_vertex_dots(), self.isa, &mut scratch.offsets);
+                    dqs::run_rigid(&inputs, &scratch.dq, &scratch.offsets, out_positions, out_normals);
                 } else {
                     dqs::run_stretch(&inputs, &scratch.dq, &scratch.stretch, out_positions, out_normals);
                 }
@@ -633,30 +639,39 @@ impl<'a> Skinner<'a> {
             Prepared::Cor(centres) => {
                 fill_affine(transforms, &mut scratch.affine);
                 fill_quats(&scratch.splits, &mut scratch.quats);
-                hemisphere_signs(&scratch.quats, |q| q.0, self.per_vertex_dots(), self.isa, &mut scratch.signs);
-                cor::run(&inputs, &scratch.quats, &scratch.signs, &scratch.affine, centres, out_positions, out_normals);
+                if self.isa != Isa::Baseline {
+                    cor::fill_packed(&scratch.affine, &scratch.quats, &mut scratch.cor_packed);
+                }
+                hemisphere_offsets(&scratch.quats, |q| q.0, std::mem::size_of::<Affine16>(), self.per_vertex_dots(), self.isa, &mut scratch.offsets);
+                cor::run(&inputs, &scratch.quats, &scratch.affine, &scratch.cor_packed, &scratch.offsets, centres, out_positions, out_normals);
             }
         }
     }
 }
 
-/// Joints up to which [`hemisphere_signs`] builds its `[J, J]` table (256 KiB at most).
+/// Joints up to which [`hemisphere_offsets`] builds its `[J, J]` table (256 KiB at most).
 const MAX_SIGN_TABLE_JOINTS: usize = 256;
 
-/// The frame's hemisphere table for the hand-vectorised DQS and CoR kernels:
-/// `out[a·J + b] = ±1`, the sign of `dot(q_b, q_a)` (as `1.0.copysign(dot)`, exactly the sign the
-/// per-vertex test takes), so a vertex whose first joint is `a` aligns joint `b` with one load
-/// instead of a dot product. Left empty (the kernels then take the dots per vertex) for the
-/// portable kernels, above [`MAX_SIGN_TABLE_JOINTS`] joints, and when its `J²` dot products
-/// would outnumber the `per_vertex_dots` it saves.
-fn hemisphere_signs<P>(palette: &[P], rotation: impl Fn(&P) -> [f32; 4], per_vertex_dots: usize, isa: Isa, out: &mut Vec<f32>) {
+/// The frame's hemisphere table for the hand-vectorised DQS and CoR kernels, whose palettes
+/// hold each joint twice: entry `b` as is and entry `J + b` with its rotation negated (the same
+/// rotation, the other hemisphere). `out[a·J + b]` is the byte offset (`entry_bytes` per entry)
+/// of the copy of joint `b` in the hemisphere of joint `a`: entry `J + b` when `dot(q_b, q_a)`
+/// is negative (its sign bit, exactly the per-vertex test), else entry `b`. So a vertex whose
+/// first joint is `a` aligns each other joint with one load instead of a dot product.
+/// `palette` is the `J` joints, read through `rotation`. Left empty (the kernels then take
+/// the dots per vertex) for the portable kernels, above [`MAX_SIGN_TABLE_JOINTS`] joints, and
+/// when its `J²` dot products would outnumber the `per_vertex_dots` it saves.
+fn hemisphere_offsets<P>(palette: &[P], rotation: impl Fn(&P) -> [f32; 4], entry_bytes: usize, per_vertex_dots: usize, isa: Isa, out: &mut Vec<u32>) {
     out.clear();
     let j = palette.len();
     if isa == Isa::Baseline || j > MAX_SIGN_TABLE_JOINTS || j * j > per_vertex_dots {
         return;
     }
     for a in palette.iter().map(&rotation) {
-        out.extend(palette.iter().map(&rotation).map(|b| 1.0f32.copysign(b[0] * a[0] + b[1] * a[1] + b[2] * a[2] + b[3] * a[3])));
+        out.extend(palette.iter().map(&rotation).enumerate().map(|(b, q)| {
+            let flip = (q[0] * a[0] + q[1] * a[1] + q[2] * a[2] + q[3] * a[3]).is_sign_negative();
+            ((b + if flip { j } else { 0 }) * entry_bytes) as u32
+        }));
     }
 }
 
