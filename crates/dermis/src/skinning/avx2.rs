@@ -102,26 +102,48 @@ unsafe fn normalize3(v: __m128) -> __m128 {
 // inlined, and a closure compiled outside these `target_feature` functions calls each
 // intrinsic out of line, several times slower.
 
-/// The K weights of one vertex as f32.
-#[inline(always)]
-unsafe fn weights<const K: usize, W: WeightValue>(val: *const W) -> [f32; K] {
-    let mut w = [0.0f32; K];
-    for (i, w) in w.iter_mut().enumerate() {
-        *w = (*val.add(i)).weight();
-    }
-    w
-}
+/// Vertices whose quantised weights are converted to f32 at a time (a multiple of 8, so the
+/// eight-at-a-time loops only leave a tail at the end of a chunk).
+const WEIGHT_BLOCK: usize = 64;
 
-/// The weight at `p` in all eight lanes: f32 weights are broadcast straight from memory (a
-/// load, no shuffle), quantised ones converted first. (The type test is resolved at compile
+/// One block's weights as f32 (K ≤ 8), on the stack.
+type WeightBuf = [f32; WEIGHT_BLOCK * 8];
+
+/// The `count` weights at `val` as f32: `val` itself when they are f32, else converted into
+/// `buf`, eight per vector (u8/u16 unorm → f32, the same operations as
+/// [`WeightValue::weight`], so bit for bit its result). The kernels then broadcast every
+/// weight straight from memory, a load with no shuffle; converting one weight at a time cost
+/// the quantised layouts more than the bytes they save. (The type tests are resolved at compile
 /// time.)
 #[inline(always)]
-unsafe fn splat<W: WeightValue>(p: *const W) -> __m256 {
-    if TypeId::of::<W>() == TypeId::of::<f32>() {
-        _mm256_broadcast_ss(&*(p as *const f32))
-    } else {
-        _mm256_set1_ps((*p).weight())
+unsafe fn f32_weights<W: WeightValue>(val: *const W, count: usize, buf: &mut WeightBuf) -> *const f32 {
+    let id = TypeId::of::<W>();
+    if id == TypeId::of::<f32>() {
+        return val as *const f32;
     }
+    let out = buf.as_mut_ptr();
+    let mut i = 0;
+    while i + 8 <= count {
+        let x = if id == TypeId::of::<u16>() {
+            let u = _mm256_cvtepu16_epi32(_mm_loadu_si128(val.add(i) as *const __m128i));
+            _mm256_mul_ps(_mm256_cvtepi32_ps(u), _mm256_set1_ps(1.0 / 65535.0))
+        } else {
+            let u = _mm256_cvtepu8_epi32(_mm_loadl_epi64(val.add(i) as *const __m128i));
+            _mm256_mul_ps(_mm256_cvtepi32_ps(u), _mm256_set1_ps(1.0 / 255.0))
+        };
+        _mm256_storeu_ps(out.add(i), x);
+        i += 8;
+    }
+    for i in i..count {
+        *out.add(i) = (*val.add(i)).weight();
+    }
+    out
+}
+
+/// The weight at `w` in all eight lanes.
+#[inline(always)]
+unsafe fn splat(w: *const f32) -> __m256 {
+    _mm256_broadcast_ss(&*w)
 }
 
 /// Byte offsets of the K palette entries one vertex blends, each in the hemisphere of the
@@ -301,11 +323,11 @@ unsafe fn rotate8(u: V8, w: __m256, s: __m256, x: V8) -> V8 {
 
 /// Blends the K palette matrices of one vertex: `([c0 | c1], [c2 | c3])`.
 #[inline(always)]
-unsafe fn blend_affine<const K: usize, I: JointIndex>(pal: *const Affine16, idx: *const I, w: &[f32; K]) -> (__m256, __m256) {
+unsafe fn blend_affine<const K: usize, I: JointIndex>(pal: *const Affine16, idx: *const I, w: *const f32) -> (__m256, __m256) {
     let (mut a01, mut a23) = (_mm256_setzero_ps(), _mm256_setzero_ps());
     for i in 0..K {
         let m = pal.add((*idx.add(i)).index()) as *const f32;
-        let wi = _mm256_set1_ps(w[i]);
+        let wi = splat(w.add(i));
         a01 = _mm256_fmadd_ps(wi, _mm256_load_ps(m), a01);
         a23 = _mm256_fmadd_ps(wi, _mm256_load_ps(m.add(8)), a23);
     }
@@ -345,12 +367,16 @@ pub(crate) unsafe fn lbs<const K: usize, const N: bool, I: JointIndex, W: Weight
 ) {
     let m = pos.len();
     let (pal, idx, val) = (palette.as_ptr(), idx.as_ptr(), val.as_ptr());
-    for v in 0..m {
-        let w = weights::<K, W>(val.add(v * K));
-        let (a01, a23) = blend_affine::<K, I>(pal, idx.add(v * K), &w);
-        store_point(out_p.as_mut_ptr(), v, m, apply_affine(a01, a23, point(pos.as_ptr(), v, m)));
-        if N {
-            store_point(out_n.as_mut_ptr(), v, m, cofactor_normal(a01, a23, point(nrm.as_ptr(), v, m)));
+    let mut buf: WeightBuf = [0.0; WEIGHT_BLOCK * 8];
+    for v0 in (0..m).step_by(WEIGHT_BLOCK) {
+        let v1 = (v0 + WEIGHT_BLOCK).min(m);
+        let w = f32_weights(val.add(v0 * K), (v1 - v0) * K, &mut buf);
+        for v in v0..v1 {
+            let (a01, a23) = blend_affine::<K, I>(pal, idx.add(v * K), w.add((v - v0) * K));
+            store_point(out_p.as_mut_ptr(), v, m, apply_affine(a01, a23, point(pos.as_ptr(), v, m)));
+            if N {
+                store_point(out_n.as_mut_ptr(), v, m, cofactor_normal(a01, a23, point(nrm.as_ptr(), v, m)));
+            }
         }
     }
 }
@@ -377,7 +403,7 @@ unsafe fn cross_yzx(u: __m128, u_yzx: __m128, b: __m128) -> __m128 {
 /// The hemisphere-aligned, weighted sum of one vertex's dual quaternions (not normalised);
 /// `pal` holds `2J` entries (see [`aligned_offsets`]).
 #[inline(always)]
-unsafe fn blend_dq<const K: usize, I: JointIndex, W: WeightValue>(pal: *const Dq8, num_joints: usize, table: &[u32], iv: *const I, wv: *const W) -> __m256 {
+unsafe fn blend_dq<const K: usize, I: JointIndex>(pal: *const Dq8, num_joints: usize, table: &[u32], iv: *const I, wv: *const f32) -> __m256 {
     let off = aligned_offsets::<K, I>(iv, table, num_joints, pal as *const f32, 8, std::mem::size_of::<Dq8>());
     let base = pal as *const u8;
     let mut acc = _mm256_mul_ps(splat(wv), _mm256_load_ps(base.add(off[0]) as *const f32));
@@ -405,37 +431,42 @@ pub(crate) unsafe fn dqs<const K: usize, const N: bool, I: JointIndex, W: Weight
     let m = pos.len();
     let j = palette.len() / 2;
     let (pal, idx, val) = (palette.as_ptr(), idx.as_ptr(), val.as_ptr());
-    let mut v = 0;
-    while v + 8 <= m {
-        let mut q = [_mm256_setzero_ps(); 8];
-        for (l, q) in q.iter_mut().enumerate() {
-            *q = blend_dq::<K, I, W>(pal, j, table, idx.add((v + l) * K), val.add((v + l) * K));
+    let mut buf: WeightBuf = [0.0; WEIGHT_BLOCK * 8];
+    for v0 in (0..m).step_by(WEIGHT_BLOCK) {
+        let v1 = (v0 + WEIGHT_BLOCK).min(m);
+        let w = f32_weights(val.add(v0 * K), (v1 - v0) * K, &mut buf);
+        let mut v = v0;
+        while v + 8 <= v1 {
+            let mut q = [_mm256_setzero_ps(); 8];
+            for (l, q) in q.iter_mut().enumerate() {
+                *q = blend_dq::<K, I>(pal, j, table, idx.add((v + l) * K), w.add((v + l - v0) * K));
+            }
+            let [rx, ry, rz, rw, dx, dy, dz, dw] = transpose_dq8(&q);
+            let s = two_over_norm2(rx, ry, rz, rw);
+            let u = V8 { x: rx, y: ry, z: rz };
+            // v' = p + s·(u × a + r_w a − d_w u), a = u × p + d_u (as in `apply_dq`).
+            let p = V8::load(pos.as_ptr().add(v));
+            let a = u.cross(p).add(V8 { x: dx, y: dy, z: dz });
+            u.cross(a).add(a.mul_sub(rw, u, dw)).mul_add(s, p).store(out_p.as_mut_ptr().add(v));
+            if N {
+                rotate8(u, rw, s, V8::load(nrm.as_ptr().add(v))).store(out_n.as_mut_ptr().add(v));
+            }
+            v += 8;
         }
-        let [rx, ry, rz, rw, dx, dy, dz, dw] = transpose_dq8(&q);
-        let s = two_over_norm2(rx, ry, rz, rw);
-        let u = V8 { x: rx, y: ry, z: rz };
-        // v' = p + s·(u × a + r_w a − d_w u), a = u × p + d_u (as in `apply_dq`).
-        let p = V8::load(pos.as_ptr().add(v));
-        let a = u.cross(p).add(V8 { x: dx, y: dy, z: dz });
-        u.cross(a).add(a.mul_sub(rw, u, dw)).mul_add(s, p).store(out_p.as_mut_ptr().add(v));
-        if N {
-            rotate8(u, rw, s, V8::load(nrm.as_ptr().add(v))).store(out_n.as_mut_ptr().add(v));
-        }
-        v += 8;
-    }
-    for v in v..m {
-        let acc = blend_dq::<K, I, W>(pal, j, table, idx.add(v * K), val.add(v * K));
-        let (r, d) = (_mm256_castps256_ps128(acc), _mm256_extractf128_ps::<1>(acc));
-        let ws = _mm256_permute_ps::<0xFF>(acc);
-        let (rw, dw) = (_mm256_castps256_ps128(ws), _mm256_extractf128_ps::<1>(ws));
-        let s = _mm_div_ps(_mm_set1_ps(2.0), _mm_max_ps(dot4(r, r), _mm_set1_ps(1e-30)));
-        let u_yzx = yzx(r);
-        store_point(out_p.as_mut_ptr(), v, m, apply_dq(u_yzx, r, rw, dw, d, s, point(pos.as_ptr(), v, m)));
-        if N {
-            // The rotation alone: p + s·(u × (u × p) + r_w (u × p)).
-            let n = point(nrm.as_ptr(), v, m);
-            let a = cross_yzx(r, u_yzx, n);
-            store_point(out_n.as_mut_ptr(), v, m, _mm_fmadd_ps(s, _mm_fmadd_ps(rw, a, cross_yzx(r, u_yzx, a)), n));
+        for v in v..v1 {
+            let acc = blend_dq::<K, I>(pal, j, table, idx.add(v * K), w.add((v - v0) * K));
+            let (r, d) = (_mm256_castps256_ps128(acc), _mm256_extractf128_ps::<1>(acc));
+            let ws = _mm256_permute_ps::<0xFF>(acc);
+            let (rw, dw) = (_mm256_castps256_ps128(ws), _mm256_extractf128_ps::<1>(ws));
+            let s = _mm_div_ps(_mm_set1_ps(2.0), _mm_max_ps(dot4(r, r), _mm_set1_ps(1e-30)));
+            let u_yzx = yzx(r);
+            store_point(out_p.as_mut_ptr(), v, m, apply_dq(u_yzx, r, rw, dw, d, s, point(pos.as_ptr(), v, m)));
+            if N {
+                // The rotation alone: p + s·(u × (u × p) + r_w (u × p)).
+                let n = point(nrm.as_ptr(), v, m);
+                let a = cross_yzx(r, u_yzx, n);
+                store_point(out_n.as_mut_ptr(), v, m, _mm_fmadd_ps(s, _mm_fmadd_ps(rw, a, cross_yzx(r, u_yzx, a)), n));
+            }
         }
     }
 }
@@ -447,13 +478,13 @@ pub(crate) unsafe fn dqs<const K: usize, const N: bool, I: JointIndex, W: Weight
 /// the blended LBS matrix (lane 3 is not meaningful).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-unsafe fn blend_cor<const K: usize, I: JointIndex, W: WeightValue>(
+unsafe fn blend_cor<const K: usize, I: JointIndex>(
     packed: *const Affine16,
     quats: *const Q4,
     num_joints: usize,
     table: &[u32],
     iv: *const I,
-    wv: *const W,
+    wv: *const f32,
     c: __m128,
 ) -> (__m128, __m128) {
     let off = aligned_offsets::<K, I>(iv, table, num_joints, quats as *const f32, 4, std::mem::size_of::<Affine16>());
@@ -495,42 +526,47 @@ pub(crate) unsafe fn cor<const K: usize, const N: bool, I: JointIndex, W: Weight
     let m = pos.len();
     let j = quats.len();
     let (pp, qp, idx, val, cp) = (packed.as_ptr(), quats.as_ptr(), idx.as_ptr(), val.as_ptr(), centres.as_ptr());
-    let mut v = 0;
-    while v + 8 <= m {
-        let (mut q, mut moved) = ([_mm_setzero_ps(); 8], [_mm_setzero_ps(); 8]);
-        for l in 0..8 {
-            (q[l], moved[l]) = blend_cor::<K, I, W>(pp, qp, j, table, idx.add((v + l) * K), val.add((v + l) * K), point(cp, v + l, m));
+    let mut buf: WeightBuf = [0.0; WEIGHT_BLOCK * 8];
+    for v0 in (0..m).step_by(WEIGHT_BLOCK) {
+        let v1 = (v0 + WEIGHT_BLOCK).min(m);
+        let w = f32_weights(val.add(v0 * K), (v1 - v0) * K, &mut buf);
+        let mut v = v0;
+        while v + 8 <= v1 {
+            let (mut q, mut moved) = ([_mm_setzero_ps(); 8], [_mm_setzero_ps(); 8]);
+            for l in 0..8 {
+                (q[l], moved[l]) = blend_cor::<K, I>(pp, qp, j, table, idx.add((v + l) * K), w.add((v + l - v0) * K), point(cp, v + l, m));
+            }
+            // Lane l of each component register is vertex v + l.
+            let (mut qt, mut mt) = ([_mm256_setzero_ps(); 4], [_mm256_setzero_ps(); 4]);
+            for r in 0..4 {
+                qt[r] = _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(q[r]), q[r + 4]);
+                mt[r] = _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(moved[r]), moved[r + 4]);
+            }
+            transpose4x2(&mut qt);
+            transpose4x2(&mut mt);
+            let (u, qw) = (V8 { x: qt[0], y: qt[1], z: qt[2] }, qt[3]);
+            let s = two_over_norm2(qt[0], qt[1], qt[2], qt[3]);
+            let rel = V8::load(pos.as_ptr().add(v)).sub(V8::load(cp.add(v)));
+            rotate8(u, qw, s, rel).add(V8 { x: mt[0], y: mt[1], z: mt[2] }).store(out_p.as_mut_ptr().add(v));
+            if N {
+                rotate8(u, qw, s, V8::load(nrm.as_ptr().add(v))).store(out_n.as_mut_ptr().add(v));
+            }
+            v += 8;
         }
-        // Lane l of each component register is vertex v + l.
-        let (mut qt, mut mt) = ([_mm256_setzero_ps(); 4], [_mm256_setzero_ps(); 4]);
-        for r in 0..4 {
-            qt[r] = _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(q[r]), q[r + 4]);
-            mt[r] = _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(moved[r]), moved[r + 4]);
-        }
-        transpose4x2(&mut qt);
-        transpose4x2(&mut mt);
-        let (u, qw) = (V8 { x: qt[0], y: qt[1], z: qt[2] }, qt[3]);
-        let s = two_over_norm2(qt[0], qt[1], qt[2], qt[3]);
-        let rel = V8::load(pos.as_ptr().add(v)).sub(V8::load(cp.add(v)));
-        rotate8(u, qw, s, rel).add(V8 { x: mt[0], y: mt[1], z: mt[2] }).store(out_p.as_mut_ptr().add(v));
-        if N {
-            rotate8(u, qw, s, V8::load(nrm.as_ptr().add(v))).store(out_n.as_mut_ptr().add(v));
-        }
-        v += 8;
-    }
-    for v in v..m {
-        let c = point(cp, v, m);
-        let (q, moved) = blend_cor::<K, I, W>(pp, qp, j, table, idx.add(v * K), val.add(v * K), c);
-        let s = _mm_div_ps(_mm_set1_ps(2.0), _mm_max_ps(dot4(q, q), _mm_set1_ps(1e-30)));
-        let (qw, q_yzx) = (_mm_permute_ps::<0xFF>(q), yzx(q));
-        // Rotation of x by q/|q|: x + s·(u × (u × x) + q_w (u × x)).
-        let rotate = |x: __m128| {
-            let a = cross_yzx(q, q_yzx, x);
-            _mm_fmadd_ps(s, _mm_fmadd_ps(qw, a, cross_yzx(q, q_yzx, a)), x)
-        };
-        store_point(out_p.as_mut_ptr(), v, m, _mm_add_ps(rotate(_mm_sub_ps(point(pos.as_ptr(), v, m), c)), moved));
-        if N {
-            store_point(out_n.as_mut_ptr(), v, m, rotate(point(nrm.as_ptr(), v, m)));
+        for v in v..v1 {
+            let c = point(cp, v, m);
+            let (q, moved) = blend_cor::<K, I>(pp, qp, j, table, idx.add(v * K), w.add((v - v0) * K), c);
+            let s = _mm_div_ps(_mm_set1_ps(2.0), _mm_max_ps(dot4(q, q), _mm_set1_ps(1e-30)));
+            let (qw, q_yzx) = (_mm_permute_ps::<0xFF>(q), yzx(q));
+            // Rotation of x by q/|q|: x + s·(u × (u × x) + q_w (u × x)).
+            let rotate = |x: __m128| {
+                let a = cross_yzx(q, q_yzx, x);
+                _mm_fmadd_ps(s, _mm_fmadd_ps(qw, a, cross_yzx(q, q_yzx, a)), x)
+            };
+            store_point(out_p.as_mut_ptr(), v, m, _mm_add_ps(rotate(_mm_sub_ps(point(pos.as_ptr(), v, m), c)), moved));
+            if N {
+                store_point(out_n.as_mut_ptr(), v, m, rotate(point(nrm.as_ptr(), v, m)));
+            }
         }
     }
 }
