@@ -2,9 +2,11 @@
 has today, in one process.
 
 For each vertex count ``n``, influence count ``K``, thread count, positions only or with
-normals, and method (LBS, DQS, SBS, CoR, plus LBS/DQS on the compact u16/u8 weight layouts),
-it times one frame of skinning into a preallocated buffer (median of repeats) and reports
-million vertices per second and the bytes moved per second. Next to it, in the same run:
+normals, and method (LBS, DQS, SBS, CoR, plus LBS/DQS/CoR on the compact u16/u8 weight
+layouts), it times one frame of skinning into a preallocated buffer and reports million
+vertices per second (median of repeats, and the fastest) and the bytes moved per second. The
+dermis cells of one ``(n, K)`` are timed in interleaved rounds, so their ratios are fair even
+when the machine's speed drifts. Next to it, in the same run:
 
 - a plain numpy LBS and DQS (batched gather + einsum), single frame;
 - libigl's ``lbs_matrix`` turned into a scipy CSR matrix, times the stacked transforms
@@ -63,6 +65,7 @@ class Row:
     mverts_per_s: float
     bytes_per_vertex: int
     gb_per_s: float
+    fastest_mverts_per_s: float = float("nan")
 
 
 def synthetic_mesh(n: int, k: int, joints: int = JOINTS, seed: int = 0):
@@ -169,6 +172,7 @@ def igl_sparse_lbs(vertices, idx, w, transforms, joints):
 
 
 def median_time(fn, min_time: float, min_repeats: int = 3, max_repeats: int = 50) -> float:
+    """Median seconds of ``fn()`` over repeats (after one warm-up call)."""
     fn()  # warm-up (page faults, caches, thread pool)
     times = []
     start = time.perf_counter()
@@ -177,6 +181,28 @@ def median_time(fn, min_time: float, min_repeats: int = 3, max_repeats: int = 50
         fn()
         times.append(time.perf_counter() - t)
     return statistics.median(times)
+
+
+def interleaved_times(cells: dict, min_time: float, min_rounds: int = 5, max_rounds: int = 2000) -> dict:
+    """Times every cell in rounds, each round calling every cell once in turn, so that a change
+    in the machine's state while the benchmark runs (another process, the clock, a neighbour on
+    a shared host) falls on all cells alike and their ratios stay fair. Each cell is warmed up
+    first. Returns ``{key: (median seconds, fastest seconds)}``."""
+    for fn in cells.values():
+        warm = time.perf_counter()
+        while time.perf_counter() - warm < min(0.05, min_time):
+            fn()
+    times: dict = {key: [] for key in cells}
+    start = time.perf_counter()
+    budget = min_time * len(cells)
+    rounds = 0
+    while rounds < min_rounds or (time.perf_counter() - start < budget and rounds < max_rounds):
+        for key, fn in cells.items():
+            t = time.perf_counter()
+            fn()
+            times[key].append(time.perf_counter() - t)
+        rounds += 1
+    return {key: (statistics.median(v), min(v)) for key, v in times.items()}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -219,10 +245,12 @@ def run(args: argparse.Namespace) -> int:
                     rows.append(Row(impl, method, "f32", n, k, 1, False, s, n / s / 1e6, bpv, n * bpv / s / 1e9))
                     baseline[(f"{impl}-{method}", n, k)] = n / s
                     print(f"  {impl:>13} {method}  n={n:>8} K={k}  {n / s / 1e6:8.2f} M verts/s", flush=True)
+            # Every dermis cell of this (n, K), timed side by side (see `interleaved_times`).
+            cells, meta = {}, {}
             for method in methods:
                 for with_normals in (False, True):
                     for layout, lw in layouts.items():
-                        if layout != "f32" and (method not in ("lbs", "dqs") or with_normals):
+                        if layout != "f32" and (method == "sbs" or with_normals):
                             continue
                         skinner = dermis.Skinner(vertices, lw, JOINTS, method, normals=normals if with_normals else None)
                         out = np.empty((n, 3), np.float32)
@@ -231,15 +259,24 @@ def run(args: argparse.Namespace) -> int:
                             got = skinner.skin(T, out=out)
                             assert np.abs(got - ref).max() < 1e-3, "dermis LBS disagrees with numpy"
                         for t in threads:
-                            s = median_time(lambda: skinner.skin(T, out=out, out_normals=out_n, threads=t), min_time)
-                            wb = {"f32": 8, "u16": 4, "u8": 2}[layout] * k
-                            bpv = 24 + wb + (24 if with_normals else 0)
-                            rows.append(Row("dermis", method, layout, n, k, t, with_normals, s, n / s / 1e6, bpv, n * bpv / s / 1e9))
-                            print(
-                                f"  {'dermis':>13} {method} {layout:>3} n={n:>8} K={k} t={t} {'P+N' if with_normals else 'P  '}"
-                                f" {n / s / 1e6:8.1f} M verts/s {n * bpv / s / 1e9:6.1f} GB/s",
-                                flush=True,
-                            )
+                            key = (method, layout, with_normals, t)
+                            cells[key] = lambda s=skinner, o=out, on=out_n, t=t: s.skin(T, out=o, out_normals=on, threads=t)
+                            meta[key] = 24 + {"f32": 8, "u16": 4, "u8": 2}[layout] * k + (24 if with_normals else 0)
+            # One thread count at a time: switching pools between calls would leave the idle
+            # pool's workers spinning on the cores the timed one needs.
+            timed = {}
+            for t in threads:
+                group = {key: fn for key, fn in cells.items() if key[3] == t}
+                print(f"  timing {len(group)} dermis cells side by side, n={n} K={k} threads={t} ...", flush=True)
+                timed.update(interleaved_times(group, min_time))
+            for (method, layout, with_normals, t), (s, best) in sorted(timed.items(), key=lambda kv: list(cells).index(kv[0])):
+                bpv = meta[(method, layout, with_normals, t)]
+                rows.append(Row("dermis", method, layout, n, k, t, with_normals, s, n / s / 1e6, bpv, n * bpv / s / 1e9, n / best / 1e6))
+                print(
+                    f"  {'dermis':>13} {method} {layout:>3} n={n:>8} K={k} t={t} {'P+N' if with_normals else 'P  '}"
+                    f" {n / s / 1e6:8.1f} M verts/s (fastest {n / best / 1e6:6.1f}) {n * bpv / s / 1e9:6.1f} GB/s",
+                    flush=True,
+                )
     print_table(rows, probe, baseline)
     if args.json:
         with open(args.json, "w") as f:
@@ -249,7 +286,7 @@ def run(args: argparse.Namespace) -> int:
 
 def print_table(rows: list[Row], probe, baseline) -> None:
     print()
-    print(f"{'impl':>13} {'method':>6} {'layout':>6} {'n':>8} {'K':>2} {'thr':>3} {'normals':>7} {'Mvert/s':>8} {'GB/s':>6} {'%triad':>6} {'x numpy':>7} {'x scipy':>7}")
+    print(f"{'impl':>13} {'method':>6} {'layout':>6} {'n':>8} {'K':>2} {'thr':>3} {'normals':>7} {'Mvert/s':>8} {'fastest':>8} {'GB/s':>6} {'%triad':>6} {'x numpy':>7} {'x scipy':>7}")
     for r in rows:
         triad = probe[r.threads]["triad_gbps"] if r.threads in probe else float("nan")
         np_lbs = baseline.get(("numpy-lbs", r.n, r.k))
@@ -257,7 +294,7 @@ def print_table(rows: list[Row], probe, baseline) -> None:
         v = r.mverts_per_s * 1e6
         print(
             f"{r.impl:>13} {r.method:>6} {r.layout:>6} {r.n:>8} {r.k:>2} {r.threads:>3} {('yes' if r.normals else 'no'):>7}"
-            f" {r.mverts_per_s:8.1f} {r.gb_per_s:6.1f} {100 * r.gb_per_s / triad:6.0f}"
+            f" {r.mverts_per_s:8.1f} {r.fastest_mverts_per_s:8.1f} {r.gb_per_s:6.1f} {100 * r.gb_per_s / triad:6.0f}"
             f" {(v / np_lbs if np_lbs else float('nan')):7.1f} {(v / sc if sc else float('nan')):7.1f}"
         )
     # Method ratios against LBS in the same cell.

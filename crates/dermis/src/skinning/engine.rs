@@ -231,13 +231,42 @@ pub(crate) struct Inputs<'s> {
     pub isa: Isa,
 }
 
+thread_local! {
+    /// Set by [`on_this_thread`].
+    static ON_THIS_THREAD: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Runs `f` with every skinning kernel called inside it on the calling thread, without rayon.
+///
+/// For one-thread use: handing each frame to a pool's worker and waiting for it costs tens of
+/// microseconds, as much as skinning a 10k-vertex frame. Precomputations (centres of rotation)
+/// still run on the current rayon pool.
+pub fn on_this_thread<R>(f: impl FnOnce() -> R) -> R {
+    struct Restore(bool);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            ON_THIS_THREAD.with(|c| c.set(self.0));
+        }
+    }
+    let _restore = Restore(ON_THIS_THREAD.with(|c| c.replace(true)));
+    f()
+}
+
 /// Splits the outputs into chunks and runs `f(start, out_positions, out_normals)` on the
-/// current rayon pool. `out_normals` is empty when normals are not skinned.
+/// current rayon pool (in order on the calling thread inside [`on_this_thread`]).
+/// `out_normals` is empty when normals are not skinned.
 pub(crate) fn par_vertices(
     out_positions: &mut [[f32; 3]],
     out_normals: Option<&mut [[f32; 3]]>,
     f: impl Fn(usize, &mut [[f32; 3]], &mut [[f32; 3]]) + Sync,
 ) {
+    if ON_THIS_THREAD.with(|c| c.get()) {
+        match out_normals {
+            Some(on) => out_positions.chunks_mut(CHUNK).zip(on.chunks_mut(CHUNK)).enumerate().for_each(|(c, (op, on))| f(c * CHUNK, op, on)),
+            None => out_positions.chunks_mut(CHUNK).enumerate().for_each(|(c, op)| f(c * CHUNK, op, &mut [])),
+        }
+        return;
+    }
     match out_normals {
         Some(on) => out_positions
             .par_chunks_mut(CHUNK)
