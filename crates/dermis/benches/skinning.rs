@@ -9,7 +9,7 @@ use std::borrow::Cow;
 use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use dermis::skinning::{probe, CompactWeights, Method, Precision, Scratch, SkinWeights, Skinner};
+use dermis::skinning::{on_this_thread, probe, CompactWeights, Method, Precision, Scratch, SkinWeights, Skinner};
 use dermis::weights::Weights;
 use glam::{Mat4, Quat, Vec3};
 
@@ -70,7 +70,7 @@ fn skinning(c: &mut Criterion) {
             g.throughput(Throughput::Elements(n as u64));
             for method in Method::ALL {
                 for normals in [false, true] {
-                    let layouts: Vec<(&str, SkinWeights)> = if normals || !matches!(method, Method::Lbs | Method::Dqs) {
+                    let layouts: Vec<(&str, SkinWeights)> = if normals || method == Method::Sbs {
                         vec![("f32", (&w).into())]
                     } else {
                         vec![("f32", (&w).into()), ("u16", (&u16w).into()), ("u8", (&u8w).into())]
@@ -83,7 +83,13 @@ fn skinning(c: &mut Criterion) {
                         for (t, pool) in &pools {
                             let id = format!("{}/{layout}/k{k}/t{t}/{}", method.name(), if normals { "PN" } else { "P" });
                             g.bench_with_input(BenchmarkId::new(id, n), &n, |b, _| {
-                                pool.install(|| b.iter(|| s.skin_frame(&pal, &mut scratch, &mut op, normals.then_some(&mut on[..])).unwrap()))
+                                let frames = || b.iter(|| s.skin_frame(&pal, &mut scratch, &mut op, normals.then_some(&mut on[..])).unwrap());
+                                // One thread: on the calling thread, as `dermis bench skin` and the Python API run it.
+                                if *t == 1 {
+                                    on_this_thread(frames)
+                                } else {
+                                    pool.install(frames)
+                                }
                             });
                         }
                     }

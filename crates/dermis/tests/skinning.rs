@@ -365,3 +365,22 @@ fn vectorised_kernels_match_the_portable_ones() {
         }
     }
 }
+
+/// `on_this_thread` runs the same kernels over the same chunks as the pool, so the results are
+/// identical.
+#[test]
+fn on_this_thread_matches_the_pool() {
+    let n = 3 * 4096 + 5;
+    let (pos, nrm, w) = random_mesh(n, 4, 9, 21);
+    let mut r = Rng(23);
+    let palette: Vec<Mat4> = (0..9).map(|_| r.rigid()).collect();
+    for m in Method::ALL {
+        let s = Skinner::new(&pos[..], Some(Cow::Borrowed(&nrm[..])), (&w).into(), 9, m, None).unwrap();
+        let run = || {
+            let (mut op, mut on) = (vec![[0.0; 3]; n], vec![[0.0; 3]; n]);
+            s.skin_frame(&palette, &mut Scratch::default(), &mut op, Some(&mut on)).unwrap();
+            (op, on)
+        };
+        assert_eq!(dermis::skinning::on_this_thread(run), run(), "{m:?}");
+    }
+}
