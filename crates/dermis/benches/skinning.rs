@@ -105,14 +105,9 @@ fn bandwidth(c: &mut Criterion) {
     let mut g = c.benchmark_group("bandwidth");
     g.sample_size(10).warm_up_time(Duration::from_millis(200)).measurement_time(Duration::from_secs(2));
     g.throughput(Throughput::Bytes(12 * len as u64));
+    let (mut a, b, c) = (vec![0.0f32; len], vec![1.0f32; len], vec![2.0f32; len]);
     for (t, pool) in pools() {
-        g.bench_function(format!("triad/t{t}"), |b| b.iter_custom(|iters| pool.install(|| {
-            let s = Instant::now();
-            for _ in 0..iters {
-                std::hint::black_box(probe::measure(len, 1));
-            }
-            s.elapsed()
-        })));
+        g.bench_function(format!("triad/t{t}"), |bench| pool.install(|| bench.iter(|| probe::triad(&mut a, &b, &c))));
     }
     g.finish();
 }

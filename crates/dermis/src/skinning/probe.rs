@@ -29,21 +29,31 @@ pub fn measure(len: usize, repeats: usize) -> Bandwidth {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
     };
-    let (mut copy, mut triad) = (Vec::new(), Vec::new());
+    let (mut copies, mut triads) = (Vec::new(), Vec::new());
     for _ in 0..repeats.max(1) {
         let t = Instant::now();
-        a.par_chunks_mut(CHUNK).zip(b.par_chunks(CHUNK)).for_each(|(a, b)| a.copy_from_slice(b));
-        copy.push(8.0 * len as f64 / t.elapsed().as_secs_f64() / 1e9);
+        copy(&mut a, &b);
+        copies.push(8.0 * len as f64 / t.elapsed().as_secs_f64() / 1e9);
         let t = Instant::now();
-        a.par_chunks_mut(CHUNK).zip(b.par_chunks(CHUNK).zip(c.par_chunks(CHUNK))).for_each(|(a, (b, c))| {
-            for ((a, b), c) in a.iter_mut().zip(b).zip(c) {
-                *a = b + 3.0 * c;
-            }
-        });
-        triad.push(12.0 * len as f64 / t.elapsed().as_secs_f64() / 1e9);
+        triad(&mut a, &b, &c);
+        triads.push(12.0 * len as f64 / t.elapsed().as_secs_f64() / 1e9);
     }
     std::hint::black_box(&a);
-    Bandwidth { copy_gbps: median(copy), triad_gbps: median(triad) }
+    Bandwidth { copy_gbps: median(copies), triad_gbps: median(triads) }
+}
+
+/// STREAM copy `a = b` (8 bytes per element), on the current rayon pool.
+pub fn copy(a: &mut [f32], b: &[f32]) {
+    a.par_chunks_mut(CHUNK).zip(b.par_chunks(CHUNK)).for_each(|(a, b)| a.copy_from_slice(b));
+}
+
+/// STREAM triad `a = b + 3·c` (12 bytes per element), on the current rayon pool.
+pub fn triad(a: &mut [f32], b: &[f32], c: &[f32]) {
+    a.par_chunks_mut(CHUNK).zip(b.par_chunks(CHUNK).zip(c.par_chunks(CHUNK))).for_each(|(a, (b, c))| {
+        for ((a, b), c) in a.iter_mut().zip(b).zip(c) {
+            *a = b + 3.0 * c;
+        }
+    });
 }
 
 /// Bytes one skinned vertex moves: rest position in (12), skinned position out (12), the
