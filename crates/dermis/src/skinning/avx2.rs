@@ -13,6 +13,11 @@
 //! - the point is applied as `[c0 | c1]·[x x x x | y y y y] + [c2 | c3]·[z z z z | 1 1 1 1]`
 //!   and the two halves added: three vector operations instead of twelve scalar ones;
 //! - a dual quaternion (8 floats) is one 256-bit register; quaternions are 128-bit registers;
+//! - DQS and CoR, whose work is mostly after the blend, transpose eight blended vertices into
+//!   one register per component and finish them together (see "eight vertices at a time");
+//! - the hemisphere test of DQS and CoR is one table load per influence
+//!   ([`aligned_offsets`]), and CoR's rotation rides in the spare lanes of its LBS matrix;
+//! - quantised weights are widened to f32 a block at a time ([`f32_weights`]);
 //! - points are read and written 16 bytes at a time where the next vertex's slot exists (the
 //!   4th lane is garbage that the next vertex overwrites), 12 bytes at the end of a chunk, so no
 //!   thread writes outside its own chunk.

@@ -690,7 +690,7 @@ const MAX_SIGN_TABLE_JOINTS: usize = 256;
 /// `palette` is the `J` joints, read through `rotation`. Left empty (the kernels then take
 /// the dots per vertex) for the portable kernels, above [`MAX_SIGN_TABLE_JOINTS`] joints, and
 /// when its `J²` dot products would outnumber the `per_vertex_dots` it saves.
-fn hemisphere_offsets<P>(palette: &[P], rotation: impl Fn(&P) -> [f32; 4], entry_bytes: usize, per_vertex_dots: usize, isa: Isa, out: &mut Vec<u32>) {
+pub(crate) fn hemisphere_offsets<P>(palette: &[P], rotation: impl Fn(&P) -> [f32; 4], entry_bytes: usize, per_vertex_dots: usize, isa: Isa, out: &mut Vec<u32>) {
     out.clear();
     let j = palette.len();
     if isa == Isa::Baseline || j > MAX_SIGN_TABLE_JOINTS || j * j > per_vertex_dots {
