@@ -326,7 +326,7 @@ fn bad_input_is_refused_with_the_element_named() {
     assert!(Method::parse("spline").unwrap_err().to_string().contains("lbs, dqs, sbs, cor"));
 }
 
-/// The hand-vectorised kernels (AVX2, picked at run time) against the portable ones, over every
+/// The hand-vectorised kernels (AVX2, and AVX-512 for LBS, picked at run time) against the portable ones, over every
 /// method, weight layout, K, with and without normals, with few joints (the per-frame hemisphere
 /// table) and many (per-vertex dot products), and a vertex count that ends mid-chunk.
 #[test]
@@ -354,11 +354,17 @@ fn vectorised_kernels_match_the_portable_ones() {
                             s.skin_frame(&palette, &mut Scratch::default(), &mut op, normals.then_some(&mut on[..])).unwrap();
                             (op, on)
                         };
-                        let ((fp, fnr), (pp, pn)) = (run(&fast), run(&portable));
-                        let ctx = format!("{m:?} {layout} K={k} J={joints} normals={normals}");
-                        assert!(fp.iter().chain(&fnr).all(|p| p.iter().all(|x| x.is_finite())), "{ctx}: a slot was not written");
-                        assert!(max_err(&fp, &pp) < 2e-5, "{ctx}: positions differ by {}", max_err(&fp, &pp));
-                        assert!(max_err(&fnr, &pn) < 2e-5, "{ctx}: normals differ by {}", max_err(&fnr, &pn));
+                        // Where AVX-512 was detected, its kernels and the AVX2 ones are both checked.
+                        let mut avx2 = fast.clone();
+                        avx2.force_avx2_simd();
+                        let (pp, pn) = run(&portable);
+                        for (isa, s) in [("best", &fast), ("avx2", &avx2)] {
+                            let (fp, fnr) = run(s);
+                            let ctx = format!("{m:?} {layout} K={k} J={joints} normals={normals} {isa}");
+                            assert!(fp.iter().chain(&fnr).all(|p| p.iter().all(|x| x.is_finite())), "{ctx}: a slot was not written");
+                            assert!(max_err(&fp, &pp) < 2e-5, "{ctx}: positions differ by {}", max_err(&fp, &pp));
+                            assert!(max_err(&fnr, &pn) < 2e-5, "{ctx}: normals differ by {}", max_err(&fnr, &pn));
+                        }
                     }
                 }
             }

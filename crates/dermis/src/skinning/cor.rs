@@ -302,7 +302,7 @@ pub(crate) fn run(
 ) {
     match inputs.isa {
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => dispatch!(inputs, out_positions, out_normals, kernel_avx2, (packed, quats, offsets, centres)),
+        Isa::Avx2 | Isa::Avx512 => dispatch!(inputs, out_positions, out_normals, kernel_avx2, (packed, quats, offsets, centres)),
         Isa::Baseline => {
             let _ = (packed, offsets);
             dispatch!(inputs, out_positions, out_normals, kernel, (quats, affine, centres))
@@ -342,7 +342,7 @@ fn kernel_avx2<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     out_n: &mut [[f32; 3]],
 ) {
     let centres = &centres[start..start + pos.len()];
-    // SAFETY: dispatched only for `Isa::Avx2` (detected at run time); indices validated < J.
+    // SAFETY: dispatched only for `Isa::Avx2`/`Avx512` (detected at run time); indices validated < J.
     unsafe { super::avx2::cor::<K, N, I, W>(packed, quats, offsets, centres, pos, nrm, idx, val, out_p, out_n) }
 }
 

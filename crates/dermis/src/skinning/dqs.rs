@@ -41,7 +41,7 @@ pub(crate) fn fill_palette(splits: &[RigidSplit], dq: &mut Vec<Dq8>, stretch: Op
 pub(crate) fn run_rigid(inputs: &Inputs<'_>, dq: &[Dq8], offsets: &[u32], out_positions: &mut [[f32; 3]], out_normals: Option<&mut [[f32; 3]]>) {
     match inputs.isa {
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => dispatch!(inputs, out_positions, out_normals, kernel_rigid_avx2, (dq, offsets)),
+        Isa::Avx2 | Isa::Avx512 => dispatch!(inputs, out_positions, out_normals, kernel_rigid_avx2, (dq, offsets)),
         Isa::Baseline => {
             let _ = offsets;
             dispatch!(inputs, out_positions, out_normals, kernel_rigid, (dq))
@@ -63,7 +63,7 @@ fn kernel_rigid_avx2<const K: usize, const N: bool, I: JointIndex, W: WeightValu
     out_p: &mut [[f32; 3]],
     out_n: &mut [[f32; 3]],
 ) {
-    // SAFETY: dispatched only for `Isa::Avx2` (detected at run time); indices validated < J.
+    // SAFETY: dispatched only for `Isa::Avx2`/`Avx512` (detected at run time); indices validated < J.
     unsafe { super::avx2::dqs::<K, N, I, W>(dq, offsets, pos, nrm, idx, val, out_p, out_n) }
 }
 

@@ -176,6 +176,10 @@ pub(crate) enum Isa {
     /// x86-64 with AVX2 (+FMA): 8-wide float vectors.
     #[cfg(target_arch = "x86_64")]
     Avx2,
+    /// x86-64 with AVX-512F as well: LBS blends a whole 4×4 matrix per instruction (the other
+    /// methods run their AVX2 kernels).
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
     /// Whatever the build target guarantees (SSE2 on x86-64).
     Baseline,
 }
@@ -185,7 +189,7 @@ impl Isa {
         #[cfg(target_arch = "x86_64")]
         {
             if std::env::var_os("DERMIS_BASELINE_SIMD").is_none() && is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
-                return Isa::Avx2;
+                return if is_x86_feature_detected!("avx512f") { Isa::Avx512 } else { Isa::Avx2 };
             }
         }
         Isa::Baseline
@@ -211,8 +215,9 @@ where
         {
             f(extra, start, pos, nrm, idx, val, op, on)
         }
-        if isa == Isa::Avx2 {
-            // SAFETY: `Isa::Avx2` is only chosen after run-time detection of AVX2 and FMA.
+        if isa != Isa::Baseline {
+            // SAFETY: `Isa::Avx2` and `Isa::Avx512` are only chosen after run-time detection of
+            // AVX2 and FMA.
             return unsafe { avx2(f, extra, start, pos, nrm, idx, val, op, on) };
         }
     }
@@ -523,6 +528,14 @@ impl<'a> Skinner<'a> {
     /// Forces the portable (non-AVX2) kernels, for A/B measurements and tests.
     pub fn force_baseline_simd(&mut self) {
         self.isa = Isa::Baseline;
+    }
+
+    /// Forces the AVX2 kernels where AVX-512 was detected, for A/B measurements and tests.
+    pub fn force_avx2_simd(&mut self) {
+        #[cfg(target_arch = "x86_64")]
+        if self.isa == Isa::Avx512 {
+            self.isa = Isa::Avx2;
+        }
     }
 
     /// Checks frame `frame`'s transforms `[J]`; errors name `transforms[frame, j]`.

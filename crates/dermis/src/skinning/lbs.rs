@@ -20,6 +20,8 @@ pub(crate) fn run(inputs: &Inputs<'_>, palette: &[Affine16], out_positions: &mut
     match inputs.isa {
         #[cfg(target_arch = "x86_64")]
         Isa::Avx2 => dispatch!(inputs, out_positions, out_normals, kernel_avx2, (palette)),
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => dispatch!(inputs, out_positions, out_normals, kernel_avx512, (palette)),
         Isa::Baseline => dispatch!(inputs, out_positions, out_normals, kernel, (palette)),
     }
 }
@@ -40,6 +42,24 @@ fn kernel_avx2<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
 ) {
     // SAFETY: dispatched only for `Isa::Avx2` (detected at run time); indices validated < J.
     unsafe { super::avx2::lbs::<K, N, I, W>(palette, pos, nrm, idx, val, out_p, out_n) }
+}
+
+/// One chunk by the AVX-512 kernel ([`super::avx2::lbs_avx512`]).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn kernel_avx512<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
+    (palette,): (&[Affine16],),
+    _start: usize,
+    pos: &[[f32; 3]],
+    nrm: &[[f32; 3]],
+    idx: &[I],
+    val: &[W],
+    out_p: &mut [[f32; 3]],
+    out_n: &mut [[f32; 3]],
+) {
+    // SAFETY: dispatched only for `Isa::Avx512` (detected at run time); indices validated < J.
+    unsafe { super::avx2::lbs_avx512::<K, N, I, W>(palette, pos, nrm, idx, val, out_p, out_n) }
 }
 
 /// Normal by the cofactor of the blended 3×3 (see the module docs).
