@@ -370,20 +370,7 @@ pub(crate) unsafe fn lbs<const K: usize, const N: bool, I: JointIndex, W: Weight
     out_p: &mut [[f32; 3]],
     out_n: &mut [[f32; 3]],
 ) {
-    let m = pos.len();
-    let (pal, idx, val) = (palette.as_ptr(), idx.as_ptr(), val.as_ptr());
-    let mut buf: WeightBuf = [0.0; WEIGHT_BLOCK * 8];
-    for v0 in (0..m).step_by(WEIGHT_BLOCK) {
-        let v1 = (v0 + WEIGHT_BLOCK).min(m);
-        let w = f32_weights(val.add(v0 * K), (v1 - v0) * K, &mut buf);
-        for v in v0..v1 {
-            let (a01, a23) = blend_affine::<K, I>(pal, idx.add(v * K), w.add((v - v0) * K));
-            store_point(out_p.as_mut_ptr(), v, m, apply_affine(a01, a23, point(pos.as_ptr(), v, m)));
-            if N {
-                store_point(out_n.as_mut_ptr(), v, m, cofactor_normal(a01, a23, point(nrm.as_ptr(), v, m)));
-            }
-        }
-    }
+    lbs_body::<K, N, I, W, false>(palette, pos, nrm, idx, val, out_p, out_n)
 }
 
 /// LBS over one chunk with AVX-512F: a palette matrix is one 512-bit register, so blending K
@@ -399,31 +386,64 @@ pub(crate) unsafe fn lbs_avx512<const K: usize, const N: bool, I: JointIndex, W:
     out_p: &mut [[f32; 3]],
     out_n: &mut [[f32; 3]],
 ) {
+    lbs_body::<K, N, I, W, true>(palette, pos, nrm, idx, val, out_p, out_n)
+}
+
+/// The LBS loop; `WIDE` blends and applies in 512-bit registers (callers enable AVX-512F).
+#[inline(always)]
+unsafe fn lbs_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue, const WIDE: bool>(
+    palette: &[Affine16],
+    pos: &[[f32; 3]],
+    nrm: &[[f32; 3]],
+    idx: &[I],
+    val: &[W],
+    out_p: &mut [[f32; 3]],
+    out_n: &mut [[f32; 3]],
+) {
     let m = pos.len();
     let (pal, idx, val) = (palette.as_ptr(), idx.as_ptr(), val.as_ptr());
-    let spread = _mm512_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3);
-    let ones = _mm512_set1_ps(1.0);
     let mut buf: WeightBuf = [0.0; WEIGHT_BLOCK * 8];
     for v0 in (0..m).step_by(WEIGHT_BLOCK) {
         let v1 = (v0 + WEIGHT_BLOCK).min(m);
         let w = f32_weights(val.add(v0 * K), (v1 - v0) * K, &mut buf);
         for v in v0..v1 {
             let (iv, wv) = (idx.add(v * K), w.add((v - v0) * K));
-            let mut a = _mm512_mul_ps(_mm512_set1_ps(*wv), _mm512_load_ps(pal.add((*iv).index()) as *const f32));
-            for i in 1..K {
-                a = _mm512_fmadd_ps(_mm512_set1_ps(*wv.add(i)), _mm512_load_ps(pal.add((*iv.add(i)).index()) as *const f32), a);
-            }
-            // Lanes 12..15 keep the 1.0 that multiplies the translation column.
-            let p = _mm512_mask_permutexvar_ps(ones, 0x0FFF, spread, _mm512_castps128_ps512(point(pos.as_ptr(), v, m)));
-            let r = _mm512_mul_ps(a, p);
-            let r8 = _mm256_add_ps(_mm512_castps512_ps256(r), _mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(_mm512_castps_pd(r))));
-            store_point(out_p.as_mut_ptr(), v, m, _mm_add_ps(_mm256_castps256_ps128(r8), _mm256_extractf128_ps::<1>(r8)));
+            let p = point(pos.as_ptr(), v, m);
+            let (a01, a23, moved) = if WIDE {
+                let a = blend_affine_wide::<K, I>(pal, iv, wv);
+                let halves = (_mm512_castps512_ps256(a), _mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(_mm512_castps_pd(a))));
+                (halves.0, halves.1, apply_affine_wide(a, p))
+            } else {
+                let (a01, a23) = blend_affine::<K, I>(pal, iv, wv);
+                (a01, a23, apply_affine(a01, a23, p))
+            };
+            store_point(out_p.as_mut_ptr(), v, m, moved);
             if N {
-                let (a01, a23) = (_mm512_castps512_ps256(a), _mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(_mm512_castps_pd(a))));
                 store_point(out_n.as_mut_ptr(), v, m, cofactor_normal(a01, a23, point(nrm.as_ptr(), v, m)));
             }
         }
     }
+}
+
+/// [`blend_affine`] in one 512-bit register `[c0 | c1 | c2 | c3]`.
+#[inline(always)]
+unsafe fn blend_affine_wide<const K: usize, I: JointIndex>(pal: *const Affine16, idx: *const I, w: *const f32) -> __m512 {
+    let mut a = _mm512_mul_ps(_mm512_set1_ps(*w), _mm512_load_ps(pal.add((*idx).index()) as *const f32));
+    for i in 1..K {
+        a = _mm512_fmadd_ps(_mm512_set1_ps(*w.add(i)), _mm512_load_ps(pal.add((*idx.add(i)).index()) as *const f32), a);
+    }
+    a
+}
+
+/// [`apply_affine`] for a matrix in one 512-bit register.
+#[inline(always)]
+unsafe fn apply_affine_wide(a: __m512, p: __m128) -> __m128 {
+    // Lanes 12..15 keep the 1.0 that multiplies the translation column.
+    let spread = _mm512_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3);
+    let p = _mm512_mask_permutexvar_ps(_mm512_set1_ps(1.0), 0x0FFF, spread, _mm512_castps128_ps512(p));
+    let r = _mm512_mul_ps(a, p);
+    let r8 = _mm256_add_ps(_mm512_castps512_ps256(r), _mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(_mm512_castps_pd(r))));
+    _mm_add_ps(_mm256_castps256_ps128(r8), _mm256_extractf128_ps::<1>(r8))
 }
 
 // ---- DQS (rigid frames) ----
