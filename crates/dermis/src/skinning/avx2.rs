@@ -259,49 +259,109 @@ unsafe fn transpose_dq8(q: &[__m256; 8]) -> [__m256; 8] {
     [r[0], r[1], r[2], r[3], d[0], d[1], d[2], d[3]]
 }
 
-/// Three lanes-wise vectors, the SoA form of eight 3-vectors.
+/// Lane-wise f32 arithmetic on 8 (`__m256`) or 16 (`__m512`) lanes: what the SoA code needs.
+trait Lanes: Copy {
+    unsafe fn splat(x: f32) -> Self;
+    unsafe fn add(self, b: Self) -> Self;
+    unsafe fn sub(self, b: Self) -> Self;
+    unsafe fn mul(self, b: Self) -> Self;
+    /// `self · b + c`, fused.
+    unsafe fn mul_add(self, b: Self, c: Self) -> Self;
+    /// `self · b − c`, fused.
+    unsafe fn mul_sub(self, b: Self, c: Self) -> Self;
+    unsafe fn div(self, b: Self) -> Self;
+    unsafe fn max(self, b: Self) -> Self;
+}
+
+macro_rules! impl_lanes {
+    ($t:ty, $set1:ident, $add:ident, $sub:ident, $mul:ident, $fmadd:ident, $fmsub:ident, $div:ident, $max:ident) => {
+        impl Lanes for $t {
+            #[inline(always)]
+            unsafe fn splat(x: f32) -> Self {
+                $set1(x)
+            }
+            #[inline(always)]
+            unsafe fn add(self, b: Self) -> Self {
+                $add(self, b)
+            }
+            #[inline(always)]
+            unsafe fn sub(self, b: Self) -> Self {
+                $sub(self, b)
+            }
+            #[inline(always)]
+            unsafe fn mul(self, b: Self) -> Self {
+                $mul(self, b)
+            }
+            #[inline(always)]
+            unsafe fn mul_add(self, b: Self, c: Self) -> Self {
+                $fmadd(self, b, c)
+            }
+            #[inline(always)]
+            unsafe fn mul_sub(self, b: Self, c: Self) -> Self {
+                $fmsub(self, b, c)
+            }
+            #[inline(always)]
+            unsafe fn div(self, b: Self) -> Self {
+                $div(self, b)
+            }
+            #[inline(always)]
+            unsafe fn max(self, b: Self) -> Self {
+                $max(self, b)
+            }
+        }
+    };
+}
+impl_lanes!(__m256, _mm256_set1_ps, _mm256_add_ps, _mm256_sub_ps, _mm256_mul_ps, _mm256_fmadd_ps, _mm256_fmsub_ps, _mm256_div_ps, _mm256_max_ps);
+impl_lanes!(__m512, _mm512_set1_ps, _mm512_add_ps, _mm512_sub_ps, _mm512_mul_ps, _mm512_fmadd_ps, _mm512_fmsub_ps, _mm512_div_ps, _mm512_max_ps);
+
+/// Three lane-wise vectors: the SoA form of 8 or 16 3-vectors.
 #[derive(Clone, Copy)]
-struct V8 {
-    x: __m256,
-    y: __m256,
-    z: __m256,
+struct V3<L> {
+    x: L,
+    y: L,
+    z: L,
+}
+
+/// Eight 3-vectors (AVX2).
+type V8 = V3<__m256>;
+/// Sixteen 3-vectors (AVX-512).
+type V16 = V3<__m512>;
+
+impl<L: Lanes> V3<L> {
+    #[inline(always)]
+    unsafe fn cross(self, b: Self) -> Self {
+        V3 { x: self.y.mul_sub(b.z, self.z.mul(b.y)), y: self.z.mul_sub(b.x, self.x.mul(b.z)), z: self.x.mul_sub(b.y, self.y.mul(b.x)) }
+    }
+    #[inline(always)]
+    unsafe fn add(self, b: Self) -> Self {
+        V3 { x: self.x.add(b.x), y: self.y.add(b.y), z: self.z.add(b.z) }
+    }
+    #[inline(always)]
+    unsafe fn sub(self, b: Self) -> Self {
+        V3 { x: self.x.sub(b.x), y: self.y.sub(b.y), z: self.z.sub(b.z) }
+    }
+    /// `s · self`.
+    #[inline(always)]
+    unsafe fn scale(self, s: L) -> Self {
+        V3 { x: s.mul(self.x), y: s.mul(self.y), z: s.mul(self.z) }
+    }
+    /// `s · self + b`.
+    #[inline(always)]
+    unsafe fn mul_add(self, s: L, b: Self) -> Self {
+        V3 { x: s.mul_add(self.x, b.x), y: s.mul_add(self.y, b.y), z: s.mul_add(self.z, b.z) }
+    }
+    /// `s · self − t · b`.
+    #[inline(always)]
+    unsafe fn mul_sub(self, s: L, b: Self, t: L) -> Self {
+        V3 { x: s.mul_sub(self.x, t.mul(b.x)), y: s.mul_sub(self.y, t.mul(b.y)), z: s.mul_sub(self.z, t.mul(b.z)) }
+    }
 }
 
 impl V8 {
     #[inline(always)]
-    unsafe fn cross(self, b: V8) -> V8 {
-        V8 {
-            x: _mm256_fmsub_ps(self.y, b.z, _mm256_mul_ps(self.z, b.y)),
-            y: _mm256_fmsub_ps(self.z, b.x, _mm256_mul_ps(self.x, b.z)),
-            z: _mm256_fmsub_ps(self.x, b.y, _mm256_mul_ps(self.y, b.x)),
-        }
-    }
-    #[inline(always)]
-    unsafe fn add(self, b: V8) -> V8 {
-        V8 { x: _mm256_add_ps(self.x, b.x), y: _mm256_add_ps(self.y, b.y), z: _mm256_add_ps(self.z, b.z) }
-    }
-    #[inline(always)]
-    unsafe fn sub(self, b: V8) -> V8 {
-        V8 { x: _mm256_sub_ps(self.x, b.x), y: _mm256_sub_ps(self.y, b.y), z: _mm256_sub_ps(self.z, b.z) }
-    }
-    /// `s · self + b`.
-    #[inline(always)]
-    unsafe fn mul_add(self, s: __m256, b: V8) -> V8 {
-        V8 { x: _mm256_fmadd_ps(s, self.x, b.x), y: _mm256_fmadd_ps(s, self.y, b.y), z: _mm256_fmadd_ps(s, self.z, b.z) }
-    }
-    /// `s · self − t · b`.
-    #[inline(always)]
-    unsafe fn mul_sub(self, s: __m256, b: V8, t: __m256) -> V8 {
-        V8 {
-            x: _mm256_fmsub_ps(s, self.x, _mm256_mul_ps(t, b.x)),
-            y: _mm256_fmsub_ps(s, self.y, _mm256_mul_ps(t, b.y)),
-            z: _mm256_fmsub_ps(s, self.z, _mm256_mul_ps(t, b.z)),
-        }
-    }
-    #[inline(always)]
     unsafe fn load(p: *const [f32; 3]) -> V8 {
         let (x, y, z) = load_points8(p);
-        V8 { x, y, z }
+        V3 { x, y, z }
     }
     #[inline(always)]
     unsafe fn store(self, p: *mut [f32; 3]) {
@@ -309,19 +369,128 @@ impl V8 {
     }
 }
 
-/// `2 / |q|²` of the four lanes-wise components (zero stays finite).
+/// `2 / |q|²` of the four lane-wise components (zero stays finite).
 #[inline(always)]
-unsafe fn two_over_norm2(x: __m256, y: __m256, z: __m256, w: __m256) -> __m256 {
-    let n2 = _mm256_fmadd_ps(x, x, _mm256_fmadd_ps(y, y, _mm256_fmadd_ps(z, z, _mm256_mul_ps(w, w))));
-    _mm256_div_ps(_mm256_set1_ps(2.0), _mm256_max_ps(n2, _mm256_set1_ps(1e-30)))
+unsafe fn two_over_norm2<L: Lanes>(x: L, y: L, z: L, w: L) -> L {
+    let n2 = x.mul_add(x, y.mul_add(y, z.mul_add(z, w.mul(w))));
+    L::splat(2.0).div(n2.max(L::splat(1e-30)))
 }
 
 /// Rotation of `x` by the unnormalised quaternion `(u, w)` with `s = 2 / |q|²`:
 /// `x + s·(u × (u × x) + w (u × x))`.
 #[inline(always)]
-unsafe fn rotate8(u: V8, w: __m256, s: __m256, x: V8) -> V8 {
+unsafe fn rotate<L: Lanes>(u: V3<L>, w: L, s: L, x: V3<L>) -> V3<L> {
     let a = u.cross(x);
     a.mul_add(w, u.cross(a)).mul_add(s, x)
+}
+
+// ---- sixteen vertices at a time (AVX-512) ----
+
+/// Index vectors of `_mm512_permutex2var_ps` (lanes 0..15 pick from the first table, 16..31
+/// from the second), built at compile time.
+type Perm = [i32; 16];
+
+/// The two permutations of one stage of [`transpose16`]: the pair `(a, b)` of registers whose
+/// index differs in bit `bit` swaps that bit with bit `bit` of the lane index. `lo` keeps the
+/// lanes of `a` whose bit is 0 and takes those of `b` into the lanes whose bit is 1; `hi` the
+/// other half.
+const fn swap_stage(bit: u32) -> [Perm; 2] {
+    let step = 1 << bit;
+    let (mut lo, mut hi) = ([0; 16], [0; 16]);
+    let mut i = 0;
+    while i < 16 {
+        if i & step == 0 {
+            lo[i as usize] = i;
+            hi[i as usize] = i + step;
+        } else {
+            lo[i as usize] = 16 + i - step;
+            hi[i as usize] = 16 + i;
+        }
+        i += 1;
+    }
+    [lo, hi]
+}
+static TRANSPOSE16: [[Perm; 2]; 4] = [swap_stage(0), swap_stage(1), swap_stage(2), swap_stage(3)];
+
+/// In-register 16×16 transpose: on return lane `l` of `a[c]` is lane `c` of the input `a[l]`.
+/// Four stages of [`swap_stage`], 64 two-table permutes.
+#[inline(always)]
+unsafe fn transpose16(a: &mut [__m512; 16]) {
+    for (bit, [lo, hi]) in TRANSPOSE16.iter().enumerate() {
+        let (lo, hi) = (perm(lo), perm(hi));
+        let step = 1 << bit;
+        for r in 0..16 {
+            if r & step == 0 {
+                let (x, y) = (a[r], a[r | step]);
+                a[r] = _mm512_permutex2var_ps(x, lo, y);
+                a[r | step] = _mm512_permutex2var_ps(x, hi, y);
+            }
+        }
+    }
+}
+
+/// The two permutes that gather component `k` of sixteen packed points `[x y z]·16` held in
+/// three registers `(a, b, c)`: first from `(a, b)` (flat index `3j + k` when below 32), then
+/// that result's lanes kept or replaced from `c`.
+const fn gather_component(k: i32) -> [Perm; 2] {
+    let (mut ab, mut c) = ([0; 16], [0; 16]);
+    let mut j = 0;
+    while j < 16 {
+        let flat = 3 * j + k;
+        if flat < 32 {
+            ab[j as usize] = flat;
+            c[j as usize] = j;
+        } else {
+            c[j as usize] = 16 + flat - 32;
+        }
+        j += 1;
+    }
+    [ab, c]
+}
+static LOAD16: [[Perm; 2]; 3] = [gather_component(0), gather_component(1), gather_component(2)];
+
+/// The two permutes that build register `o` (flat floats `16o..16o+16`) of sixteen packed points
+/// from `(x, y, z)`: first x or y of each slot from `(x, y)`, then the z slots from `z`.
+const fn scatter_register(o: i32) -> [Perm; 2] {
+    let (mut xy, mut z) = ([0; 16], [0; 16]);
+    let mut t = 0;
+    while t < 16 {
+        let (j, k) = ((16 * o + t) / 3, (16 * o + t) % 3);
+        xy[t as usize] = if k == 1 { 16 + j } else { j };
+        z[t as usize] = if k == 2 { 16 + j } else { t };
+        t += 1;
+    }
+    [xy, z]
+}
+static STORE16: [[Perm; 2]; 3] = [scatter_register(0), scatter_register(1), scatter_register(2)];
+
+#[inline(always)]
+unsafe fn perm(p: &Perm) -> __m512i {
+    _mm512_loadu_si512(p.as_ptr() as *const _)
+}
+
+/// `permute(permute(a, p[0], b), p[1], c)`: lanes picked from `(a, b)`, then kept or taken from `c`.
+#[inline(always)]
+unsafe fn permute3(a: __m512, b: __m512, c: __m512, p: &[Perm; 2]) -> __m512 {
+    _mm512_permutex2var_ps(_mm512_permutex2var_ps(a, perm(&p[0]), b), perm(&p[1]), c)
+}
+
+impl V16 {
+    /// Sixteen points from `p[0..16]`, exactly 192 bytes read; lane `j` holds point `j`.
+    #[inline(always)]
+    unsafe fn load(p: *const [f32; 3]) -> V16 {
+        let f = p as *const f32;
+        let (a, b, c) = (_mm512_loadu_ps(f), _mm512_loadu_ps(f.add(16)), _mm512_loadu_ps(f.add(32)));
+        V3 { x: permute3(a, b, c, &LOAD16[0]), y: permute3(a, b, c, &LOAD16[1]), z: permute3(a, b, c, &LOAD16[2]) }
+    }
+    /// Writes sixteen points (lane `j` is point `j`) to `p[0..16]`, exactly 192 bytes.
+    #[inline(always)]
+    unsafe fn store(self, p: *mut [f32; 3]) {
+        let f = p as *mut f32;
+        for (o, [xy, z]) in STORE16.iter().enumerate() {
+            _mm512_storeu_ps(f.add(16 * o), permute3(self.x, self.y, self.z, &[*xy, *z]));
+        }
+    }
 }
 
 // ---- LBS ----
@@ -373,9 +542,7 @@ pub(crate) unsafe fn lbs<const K: usize, const N: bool, I: JointIndex, W: Weight
     lbs_body::<K, N, I, W, false>(palette, pos, nrm, idx, val, out_p, out_n)
 }
 
-/// LBS over one chunk with AVX-512F: a palette matrix is one 512-bit register, so blending K
-/// of them is K fused multiply-adds, and the point is applied as
-/// `[c0 | c1 | c2 | c3]·[x x x x | y y y y | z z z z | 1 1 1 1]` with the four quarters summed.
+/// LBS over one chunk with AVX-512F, sixteen vertices at a time (see [`lbs_body`]).
 #[target_feature(enable = "avx512f,avx2,fma")]
 pub(crate) unsafe fn lbs_avx512<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     palette: &[Affine16],
@@ -389,7 +556,10 @@ pub(crate) unsafe fn lbs_avx512<const K: usize, const N: bool, I: JointIndex, W:
     lbs_body::<K, N, I, W, true>(palette, pos, nrm, idx, val, out_p, out_n)
 }
 
-/// The LBS loop; `WIDE` blends and applies in 512-bit registers (callers enable AVX-512F).
+/// The LBS loop; `WIDE` runs sixteen vertices at a time in 512-bit registers (callers enable
+/// AVX-512F): each vertex's matrices blended in one register (K fused multiply-adds), the
+/// sixteen blends transposed ([`transpose16`]) so the point transform and the cofactor normal
+/// run over sixteen lanes.
 #[inline(always)]
 unsafe fn lbs_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue, const WIDE: bool>(
     palette: &[Affine16],
@@ -406,23 +576,48 @@ unsafe fn lbs_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue,
     for v0 in (0..m).step_by(WEIGHT_BLOCK) {
         let v1 = (v0 + WEIGHT_BLOCK).min(m);
         let w = f32_weights(val.add(v0 * K), (v1 - v0) * K, &mut buf);
-        for v in v0..v1 {
-            let (iv, wv) = (idx.add(v * K), w.add((v - v0) * K));
-            let p = point(pos.as_ptr(), v, m);
-            let (a01, a23, moved) = if WIDE {
-                let a = blend_affine_wide::<K, I>(pal, iv, wv);
-                let halves = (_mm512_castps512_ps256(a), _mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(_mm512_castps_pd(a))));
-                (halves.0, halves.1, apply_affine_wide(a, p))
-            } else {
-                let (a01, a23) = blend_affine::<K, I>(pal, iv, wv);
-                (a01, a23, apply_affine(a01, a23, p))
-            };
+        let mut v = v0;
+        // Sixteen at a time: the point transform and the cofactor normal in SoA form.
+        while WIDE && v + 16 <= v1 {
+            let mut a = [_mm512_setzero_ps(); 16];
+            for (l, a) in a.iter_mut().enumerate() {
+                *a = blend_affine_wide::<K, I>(pal, idx.add((v + l) * K), w.add((v + l - v0) * K));
+            }
+            transpose16(&mut a);
+            // Lane l of a[4c + r] is row r of column c of vertex v + l's matrix.
+            let column = |c: usize| V16 { x: a[4 * c], y: a[4 * c + 1], z: a[4 * c + 2] };
+            let (c0, c1, c2, t) = (column(0), column(1), column(2), column(3));
+            let p = V16::load(pos.as_ptr().add(v));
+            c0.mul_add(p.x, c1.mul_add(p.y, c2.mul_add(p.z, t))).store(out_p.as_mut_ptr().add(v));
+            if N {
+                cofactor_normals16(c0, c1, c2, V16::load(nrm.as_ptr().add(v))).store(out_n.as_mut_ptr().add(v));
+            }
+            v += 16;
+        }
+        // The rest (all of it without AVX-512) one at a time.
+        for v in v..v1 {
+            let (a01, a23) = blend_affine::<K, I>(pal, idx.add(v * K), w.add((v - v0) * K));
+            let moved = apply_affine(a01, a23, point(pos.as_ptr(), v, m));
             store_point(out_p.as_mut_ptr(), v, m, moved);
             if N {
                 store_point(out_n.as_mut_ptr(), v, m, cofactor_normal(a01, a23, point(nrm.as_ptr(), v, m)));
             }
         }
     }
+}
+
+/// [`cofactor_normal`] of sixteen matrices with columns `c0, c1, c2`, applied to the normals `n`.
+#[inline(always)]
+unsafe fn cofactor_normals16(c0: V16, c1: V16, c2: V16, n: V16) -> V16 {
+    let (a, b, c) = (c1.cross(c2), c2.cross(c0), c0.cross(c1));
+    let det = c0.x.mul_add(a.x, c0.y.mul_add(a.y, c0.z.mul(a.z)));
+    let r = a.mul_add(n.x, b.mul_add(n.y, c.scale(n.z)));
+    let len2 = r.x.mul_add(r.x, r.y.mul_add(r.y, r.z.mul(r.z))).max(__m512::splat(1e-30));
+    // 1 / |r| with the sign of det (its sign bit, as `f32::copysign`).
+    let inv = _mm512_div_ps(_mm512_set1_ps(1.0), _mm512_sqrt_ps(len2));
+    let sign = _mm512_and_si512(_mm512_castps_si512(det), _mm512_set1_epi32(i32::MIN));
+    let s = _mm512_castsi512_ps(_mm512_xor_si512(_mm512_castps_si512(inv), sign));
+    r.scale(s)
 }
 
 /// [`blend_affine`] in one 512-bit register `[c0 | c1 | c2 | c3]`.
@@ -433,17 +628,6 @@ unsafe fn blend_affine_wide<const K: usize, I: JointIndex>(pal: *const Affine16,
         a = _mm512_fmadd_ps(_mm512_set1_ps(*w.add(i)), _mm512_load_ps(pal.add((*idx.add(i)).index()) as *const f32), a);
     }
     a
-}
-
-/// [`apply_affine`] for a matrix in one 512-bit register.
-#[inline(always)]
-unsafe fn apply_affine_wide(a: __m512, p: __m128) -> __m128 {
-    // Lanes 12..15 keep the 1.0 that multiplies the translation column.
-    let spread = _mm512_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3);
-    let p = _mm512_mask_permutexvar_ps(_mm512_set1_ps(1.0), 0x0FFF, spread, _mm512_castps128_ps512(p));
-    let r = _mm512_mul_ps(a, p);
-    let r8 = _mm256_add_ps(_mm512_castps512_ps256(r), _mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(_mm512_castps_pd(r))));
-    _mm_add_ps(_mm256_castps256_ps128(r8), _mm256_extractf128_ps::<1>(r8))
 }
 
 // ---- DQS (rigid frames) ----
@@ -514,7 +698,7 @@ pub(crate) unsafe fn dqs<const K: usize, const N: bool, I: JointIndex, W: Weight
             let a = u.cross(p).add(V8 { x: dx, y: dy, z: dz });
             u.cross(a).add(a.mul_sub(rw, u, dw)).mul_add(s, p).store(out_p.as_mut_ptr().add(v));
             if N {
-                rotate8(u, rw, s, V8::load(nrm.as_ptr().add(v))).store(out_n.as_mut_ptr().add(v));
+                rotate(u, rw, s, V8::load(nrm.as_ptr().add(v))).store(out_n.as_mut_ptr().add(v));
             }
             v += 8;
         }
@@ -552,11 +736,9 @@ unsafe fn blend_cor<const K: usize, I: JointIndex>(
     wv: *const f32,
     c: __m128,
 ) -> (__m128, __m128) {
-    let off = aligned_offsets::<K, I>(iv, table, num_joints, quats as *const f32, 4, std::mem::size_of::<Affine16>());
-    let base = packed as *const u8;
+    let e = cor_entries::<K, I>(packed, quats, num_joints, table, iv);
     let (mut a01, mut a23) = (_mm256_setzero_ps(), _mm256_setzero_ps());
-    for i in 0..K {
-        let e = base.add(off[i]) as *const f32;
+    for (i, e) in e.into_iter().enumerate() {
         let w = splat(wv.add(i));
         a01 = _mm256_fmadd_ps(w, _mm256_load_ps(e), a01);
         a23 = _mm256_fmadd_ps(w, _mm256_load_ps(e.add(8)), a23);
@@ -565,6 +747,18 @@ unsafe fn blend_cor<const K: usize, I: JointIndex>(
     let ws = _mm256_shuffle_ps::<0xFF>(a01, a23);
     let q = _mm_blend_ps::<0b1010>(_mm256_castps256_ps128(ws), _mm256_extractf128_ps::<1>(ws));
     (q, apply_affine(a01, a23, c))
+}
+
+/// The packed palette entry of each of one vertex's K influences, each in the hemisphere of its
+/// first rotation (see [`cor`]).
+#[inline(always)]
+unsafe fn cor_entries<const K: usize, I: JointIndex>(packed: *const Affine16, quats: *const Q4, num_joints: usize, table: &[u32], iv: *const I) -> [*const f32; K] {
+    let off = aligned_offsets::<K, I>(iv, table, num_joints, quats as *const f32, 4, std::mem::size_of::<Affine16>());
+    let mut e = [std::ptr::null(); K];
+    for (e, o) in e.iter_mut().zip(off) {
+        *e = (packed as *const u8).add(o) as *const f32;
+    }
+    e
 }
 
 /// CoR over one chunk: `v' = R(q̂)(v − c) + (Σ wᵢ Eᵢ) c`, `n' = R(q̂) n`; `centres` `[m]`.
@@ -588,6 +782,46 @@ pub(crate) unsafe fn cor<const K: usize, const N: bool, I: JointIndex, W: Weight
     out_p: &mut [[f32; 3]],
     out_n: &mut [[f32; 3]],
 ) {
+    cor_body::<K, N, I, W, false>(packed, quats, table, centres, pos, nrm, idx, val, out_p, out_n)
+}
+
+/// [`cor`] with AVX-512F, sixteen vertices at a time: each vertex's packed entries are blended
+/// in one 512-bit register (K fused multiply-adds), the sixteen blends are transposed in
+/// registers ([`transpose16`]) into one register per matrix element and rotation component,
+/// and the centre transform, the normalisation and the rotation run over sixteen lanes.
+#[target_feature(enable = "avx512f,avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+pub(crate) unsafe fn cor_avx512<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
+    packed: &[Affine16],
+    quats: &[Q4],
+    table: &[u32],
+    centres: &[[f32; 3]],
+    pos: &[[f32; 3]],
+    nrm: &[[f32; 3]],
+    idx: &[I],
+    val: &[W],
+    out_p: &mut [[f32; 3]],
+    out_n: &mut [[f32; 3]],
+) {
+    cor_body::<K, N, I, W, true>(packed, quats, table, centres, pos, nrm, idx, val, out_p, out_n)
+}
+
+/// The CoR loop; `WIDE` runs sixteen vertices at a time in 512-bit registers (callers enable
+/// AVX-512F), else eight in 256-bit ones.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn cor_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue, const WIDE: bool>(
+    packed: &[Affine16],
+    quats: &[Q4],
+    table: &[u32],
+    centres: &[[f32; 3]],
+    pos: &[[f32; 3]],
+    nrm: &[[f32; 3]],
+    idx: &[I],
+    val: &[W],
+    out_p: &mut [[f32; 3]],
+    out_n: &mut [[f32; 3]],
+) {
     let m = pos.len();
     let j = quats.len();
     let (pp, qp, idx, val, cp) = (packed.as_ptr(), quats.as_ptr(), idx.as_ptr(), val.as_ptr(), centres.as_ptr());
@@ -596,6 +830,28 @@ pub(crate) unsafe fn cor<const K: usize, const N: bool, I: JointIndex, W: Weight
         let v1 = (v0 + WEIGHT_BLOCK).min(m);
         let w = f32_weights(val.add(v0 * K), (v1 - v0) * K, &mut buf);
         let mut v = v0;
+        while WIDE && v + 16 <= v1 {
+            let mut a = [_mm512_setzero_ps(); 16];
+            for (l, a) in a.iter_mut().enumerate() {
+                let (e, wv) = (cor_entries::<K, I>(pp, qp, j, table, idx.add((v + l) * K)), w.add((v + l - v0) * K));
+                *a = _mm512_mul_ps(_mm512_set1_ps(*wv), _mm512_load_ps(e[0]));
+                for (i, e) in e.into_iter().enumerate().skip(1) {
+                    *a = _mm512_fmadd_ps(_mm512_set1_ps(*wv.add(i)), _mm512_load_ps(e), *a);
+                }
+            }
+            transpose16(&mut a);
+            // Lane l of a[4c + r] is row r of column c of vertex v + l's blend; rows 3 are the rotation.
+            let column = |c: usize| V16 { x: a[4 * c], y: a[4 * c + 1], z: a[4 * c + 2] };
+            let c = V16::load(cp.add(v));
+            let moved = column(0).mul_add(c.x, column(1).mul_add(c.y, column(2).mul_add(c.z, column(3))));
+            let (u, qw) = (V16 { x: a[3], y: a[7], z: a[11] }, a[15]);
+            let s = two_over_norm2(u.x, u.y, u.z, qw);
+            rotate(u, qw, s, V16::load(pos.as_ptr().add(v)).sub(c)).add(moved).store(out_p.as_mut_ptr().add(v));
+            if N {
+                rotate(u, qw, s, V16::load(nrm.as_ptr().add(v))).store(out_n.as_mut_ptr().add(v));
+            }
+            v += 16;
+        }
         while v + 8 <= v1 {
             let (mut q, mut moved) = ([_mm_setzero_ps(); 8], [_mm_setzero_ps(); 8]);
             for l in 0..8 {
@@ -612,9 +868,9 @@ pub(crate) unsafe fn cor<const K: usize, const N: bool, I: JointIndex, W: Weight
             let (u, qw) = (V8 { x: qt[0], y: qt[1], z: qt[2] }, qt[3]);
             let s = two_over_norm2(qt[0], qt[1], qt[2], qt[3]);
             let rel = V8::load(pos.as_ptr().add(v)).sub(V8::load(cp.add(v)));
-            rotate8(u, qw, s, rel).add(V8 { x: mt[0], y: mt[1], z: mt[2] }).store(out_p.as_mut_ptr().add(v));
+            rotate(u, qw, s, rel).add(V8 { x: mt[0], y: mt[1], z: mt[2] }).store(out_p.as_mut_ptr().add(v));
             if N {
-                rotate8(u, qw, s, V8::load(nrm.as_ptr().add(v))).store(out_n.as_mut_ptr().add(v));
+                rotate(u, qw, s, V8::load(nrm.as_ptr().add(v))).store(out_n.as_mut_ptr().add(v));
             }
             v += 8;
         }
