@@ -326,7 +326,7 @@ fn bad_input_is_refused_with_the_element_named() {
     assert!(Method::parse("spline").unwrap_err().to_string().contains("lbs, dqs, sbs, cor"));
 }
 
-/// The hand-vectorised kernels (AVX2, and AVX-512 for LBS, picked at run time) against the portable ones, over every
+/// The hand-vectorised kernels (AVX2, and AVX-512 for LBS and CoR, picked at run time) against the portable ones, over every
 /// method, weight layout, K, with and without normals, with few joints (the per-frame hemisphere
 /// table) and many (per-vertex dot products), and a vertex count that ends mid-chunk.
 #[test]

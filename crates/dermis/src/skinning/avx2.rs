@@ -1,4 +1,4 @@
-//! Hand-vectorised AVX2 + FMA kernels for LBS, DQS (rigid frames) and CoR (x86-64 only, chosen
+//! Hand-vectorised AVX2 + FMA (and AVX-512F) kernels for LBS, DQS (rigid frames) and CoR (x86-64 only, chosen
 //! at run time by [`super::engine::Isa`]; every other case runs the portable kernels, which these
 //! must match to float rounding — the tests compare them on every method and layout).
 //!
@@ -15,6 +15,9 @@
 //! - a dual quaternion (8 floats) is one 256-bit register; quaternions are 128-bit registers;
 //! - DQS and CoR, whose work is mostly after the blend, transpose eight blended vertices into
 //!   one register per component and finish them together (see "eight vertices at a time");
+//! - with AVX-512F, LBS and CoR blend each vertex's matrices in one 512-bit register (K
+//!   fused multiply-adds) and transpose sixteen blends in registers ([`transpose16`]), so the
+//!   point transform, the cofactor normal and CoR's rotation run over sixteen lanes;
 //! - the hemisphere test of DQS and CoR is one table load per influence
 //!   ([`aligned_offsets`]), and CoR's rotation rides in the spare lanes of its LBS matrix;
 //! - quantised weights are widened to f32 a block at a time ([`f32_weights`]);

@@ -176,8 +176,8 @@ pub(crate) enum Isa {
     /// x86-64 with AVX2 (+FMA): 8-wide float vectors.
     #[cfg(target_arch = "x86_64")]
     Avx2,
-    /// x86-64 with AVX-512F as well: LBS blends a whole 4×4 matrix per instruction (the other
-    /// methods run their AVX2 kernels).
+    /// x86-64 with AVX-512F as well: LBS and CoR blend a whole 4×4 matrix per instruction and
+    /// finish sixteen vertices at a time (DQS and SBS run their AVX2 and portable kernels).
     #[cfg(target_arch = "x86_64")]
     Avx512,
     /// Whatever the build target guarantees (SSE2 on x86-64).
