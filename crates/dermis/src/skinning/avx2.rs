@@ -584,12 +584,10 @@ unsafe fn lbs_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue,
         while WIDE && v + 16 <= v1 {
             let mut a = [_mm512_setzero_ps(); 16];
             for (l, a) in a.iter_mut().enumerate() {
-                *a = blend_affine_wide::<K, I>(pal, idx.add((v + l) * K), w.add((v + l - v0) * K));
+                *a = blend16(affine_entries::<K, I>(pal, idx.add((v + l) * K)), w.add((v + l - v0) * K));
             }
             transpose16(&mut a);
-            // Lane l of a[4c + r] is row r of column c of vertex v + l's matrix.
-            let column = |c: usize| V16 { x: a[4 * c], y: a[4 * c + 1], z: a[4 * c + 2] };
-            let (c0, c1, c2, t) = (column(0), column(1), column(2), column(3));
+            let (c0, c1, c2, t) = (column16(&a, 0), column16(&a, 1), column16(&a, 2), column16(&a, 3));
             let p = V16::load(pos.as_ptr().add(v));
             c0.mul_add(p.x, c1.mul_add(p.y, c2.mul_add(p.z, t))).store(out_p.as_mut_ptr().add(v));
             if N {
@@ -600,8 +598,7 @@ unsafe fn lbs_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue,
         // The rest (all of it without AVX-512) one at a time.
         for v in v..v1 {
             let (a01, a23) = blend_affine::<K, I>(pal, idx.add(v * K), w.add((v - v0) * K));
-            let moved = apply_affine(a01, a23, point(pos.as_ptr(), v, m));
-            store_point(out_p.as_mut_ptr(), v, m, moved);
+            store_point(out_p.as_mut_ptr(), v, m, apply_affine(a01, a23, point(pos.as_ptr(), v, m)));
             if N {
                 store_point(out_n.as_mut_ptr(), v, m, cofactor_normal(a01, a23, point(nrm.as_ptr(), v, m)));
             }
@@ -623,14 +620,33 @@ unsafe fn cofactor_normals16(c0: V16, c1: V16, c2: V16, n: V16) -> V16 {
     r.scale(s)
 }
 
-/// [`blend_affine`] in one 512-bit register `[c0 | c1 | c2 | c3]`.
+/// The palette entries of one vertex's K joints.
 #[inline(always)]
-unsafe fn blend_affine_wide<const K: usize, I: JointIndex>(pal: *const Affine16, idx: *const I, w: *const f32) -> __m512 {
-    let mut a = _mm512_mul_ps(_mm512_set1_ps(*w), _mm512_load_ps(pal.add((*idx).index()) as *const f32));
-    for i in 1..K {
-        a = _mm512_fmadd_ps(_mm512_set1_ps(*w.add(i)), _mm512_load_ps(pal.add((*idx.add(i)).index()) as *const f32), a);
+unsafe fn affine_entries<const K: usize, I: JointIndex>(pal: *const Affine16, idx: *const I) -> [*const f32; K] {
+    let mut e = [std::ptr::null(); K];
+    for (i, e) in e.iter_mut().enumerate() {
+        *e = pal.add((*idx.add(i)).index()) as *const f32;
+    }
+    e
+}
+
+/// The weighted sum of K 16-float palette entries (64-byte aligned) in one 512-bit register,
+/// K fused multiply-adds: `[c0 | c1 | c2 | c3]` of an LBS matrix, with CoR's rotation in the
+/// fourth lanes of a packed entry.
+#[inline(always)]
+unsafe fn blend16<const K: usize>(e: [*const f32; K], w: *const f32) -> __m512 {
+    let mut a = _mm512_mul_ps(_mm512_set1_ps(*w), _mm512_load_ps(e[0]));
+    for (i, e) in e.into_iter().enumerate().skip(1) {
+        a = _mm512_fmadd_ps(_mm512_set1_ps(*w.add(i)), _mm512_load_ps(e), a);
     }
     a
+}
+
+/// Column `c` (rows 0..3) of sixteen matrices transposed by [`transpose16`]: lane `l` of
+/// `a[4c + r]` is row `r` of column `c` of matrix `l`.
+#[inline(always)]
+fn column16(a: &[__m512; 16], c: usize) -> V16 {
+    V3 { x: a[4 * c], y: a[4 * c + 1], z: a[4 * c + 2] }
 }
 
 // ---- DQS (rigid frames) ----
@@ -836,17 +852,12 @@ unsafe fn cor_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue,
         while WIDE && v + 16 <= v1 {
             let mut a = [_mm512_setzero_ps(); 16];
             for (l, a) in a.iter_mut().enumerate() {
-                let (e, wv) = (cor_entries::<K, I>(pp, qp, j, table, idx.add((v + l) * K)), w.add((v + l - v0) * K));
-                *a = _mm512_mul_ps(_mm512_set1_ps(*wv), _mm512_load_ps(e[0]));
-                for (i, e) in e.into_iter().enumerate().skip(1) {
-                    *a = _mm512_fmadd_ps(_mm512_set1_ps(*wv.add(i)), _mm512_load_ps(e), *a);
-                }
+                *a = blend16(cor_entries::<K, I>(pp, qp, j, table, idx.add((v + l) * K)), w.add((v + l - v0) * K));
             }
             transpose16(&mut a);
-            // Lane l of a[4c + r] is row r of column c of vertex v + l's blend; rows 3 are the rotation.
-            let column = |c: usize| V16 { x: a[4 * c], y: a[4 * c + 1], z: a[4 * c + 2] };
+            // Rows 3 (a[3], a[7], a[11], a[15]) are the rotation.
             let c = V16::load(cp.add(v));
-            let moved = column(0).mul_add(c.x, column(1).mul_add(c.y, column(2).mul_add(c.z, column(3))));
+            let moved = column16(&a, 0).mul_add(c.x, column16(&a, 1).mul_add(c.y, column16(&a, 2).mul_add(c.z, column16(&a, 3))));
             let (u, qw) = (V16 { x: a[3], y: a[7], z: a[11] }, a[15]);
             let s = two_over_norm2(u.x, u.y, u.z, qw);
             rotate(u, qw, s, V16::load(pos.as_ptr().add(v)).sub(c)).add(moved).store(out_p.as_mut_ptr().add(v));

@@ -302,9 +302,7 @@ pub(crate) fn run(
 ) {
     match inputs.isa {
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => dispatch!(inputs, out_positions, out_normals, kernel_avx2, (packed, quats, offsets, centres)),
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => dispatch!(inputs, out_positions, out_normals, kernel_avx512, (packed, quats, offsets, centres)),
+        Isa::Avx2 | Isa::Avx512 => dispatch!(inputs, out_positions, out_normals, kernel_simd, (packed, quats, offsets, centres, inputs.isa)),
         Isa::Baseline => {
             let _ = (packed, offsets);
             dispatch!(inputs, out_positions, out_normals, kernel, (quats, affine, centres))
@@ -329,12 +327,13 @@ pub(crate) fn fill_packed(affine: &[Affine16], quats: &[Q4], out: &mut Vec<Affin
     }
 }
 
-/// One chunk by the hand-vectorised kernel ([`super::avx2::cor`]).
+/// One chunk by the hand-vectorised kernel for `isa`: [`super::avx2::cor_avx512`] or
+/// [`super::avx2::cor`].
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn kernel_avx2<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
-    (packed, quats, offsets, centres): (&[Affine16], &[Q4], &[u32], &[[f32; 3]]),
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn kernel_simd<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
+    (packed, quats, offsets, centres, isa): (&[Affine16], &[Q4], &[u32], &[[f32; 3]], Isa),
     start: usize,
     pos: &[[f32; 3]],
     nrm: &[[f32; 3]],
@@ -344,27 +343,15 @@ fn kernel_avx2<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     out_n: &mut [[f32; 3]],
 ) {
     let centres = &centres[start..start + pos.len()];
-    // SAFETY: dispatched only for `Isa::Avx2` (detected at run time); indices validated < J.
-    unsafe { super::avx2::cor::<K, N, I, W>(packed, quats, offsets, centres, pos, nrm, idx, val, out_p, out_n) }
-}
-
-/// One chunk by the AVX-512 kernel ([`super::avx2::cor_avx512`]).
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn kernel_avx512<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
-    (packed, quats, offsets, centres): (&[Affine16], &[Q4], &[u32], &[[f32; 3]]),
-    start: usize,
-    pos: &[[f32; 3]],
-    nrm: &[[f32; 3]],
-    idx: &[I],
-    val: &[W],
-    out_p: &mut [[f32; 3]],
-    out_n: &mut [[f32; 3]],
-) {
-    let centres = &centres[start..start + pos.len()];
-    // SAFETY: dispatched only for `Isa::Avx512` (detected at run time); indices validated < J.
-    unsafe { super::avx2::cor_avx512::<K, N, I, W>(packed, quats, offsets, centres, pos, nrm, idx, val, out_p, out_n) }
+    // SAFETY: dispatched only for `Isa::Avx2` and `Isa::Avx512`, each detected at run time;
+    // indices validated < J.
+    unsafe {
+        if isa == Isa::Avx512 {
+            super::avx2::cor_avx512::<K, N, I, W>(packed, quats, offsets, centres, pos, nrm, idx, val, out_p, out_n)
+        } else {
+            super::avx2::cor::<K, N, I, W>(packed, quats, offsets, centres, pos, nrm, idx, val, out_p, out_n)
+        }
+    }
 }
 
 /// Hemisphere-aligned, normalised blend of the vertex's joint rotations.

@@ -19,19 +19,18 @@ use crate::skinning::layout::{JointIndex, WeightValue};
 pub(crate) fn run(inputs: &Inputs<'_>, palette: &[Affine16], out_positions: &mut [[f32; 3]], out_normals: Option<&mut [[f32; 3]]>) {
     match inputs.isa {
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => dispatch!(inputs, out_positions, out_normals, kernel_avx2, (palette)),
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => dispatch!(inputs, out_positions, out_normals, kernel_avx512, (palette)),
+        Isa::Avx2 | Isa::Avx512 => dispatch!(inputs, out_positions, out_normals, kernel_simd, (palette, inputs.isa)),
         Isa::Baseline => dispatch!(inputs, out_positions, out_normals, kernel, (palette)),
     }
 }
 
-/// One chunk by the hand-vectorised kernel ([`super::avx2::lbs`]).
+/// One chunk by the hand-vectorised kernel for `isa`: [`super::avx2::lbs_avx512`] or
+/// [`super::avx2::lbs`].
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn kernel_avx2<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
-    (palette,): (&[Affine16],),
+fn kernel_simd<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
+    (palette, isa): (&[Affine16], Isa),
     _start: usize,
     pos: &[[f32; 3]],
     nrm: &[[f32; 3]],
@@ -40,26 +39,15 @@ fn kernel_avx2<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     out_p: &mut [[f32; 3]],
     out_n: &mut [[f32; 3]],
 ) {
-    // SAFETY: dispatched only for `Isa::Avx2` (detected at run time); indices validated < J.
-    unsafe { super::avx2::lbs::<K, N, I, W>(palette, pos, nrm, idx, val, out_p, out_n) }
-}
-
-/// One chunk by the AVX-512 kernel ([`super::avx2::lbs_avx512`]).
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn kernel_avx512<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
-    (palette,): (&[Affine16],),
-    _start: usize,
-    pos: &[[f32; 3]],
-    nrm: &[[f32; 3]],
-    idx: &[I],
-    val: &[W],
-    out_p: &mut [[f32; 3]],
-    out_n: &mut [[f32; 3]],
-) {
-    // SAFETY: dispatched only for `Isa::Avx512` (detected at run time); indices validated < J.
-    unsafe { super::avx2::lbs_avx512::<K, N, I, W>(palette, pos, nrm, idx, val, out_p, out_n) }
+    // SAFETY: dispatched only for `Isa::Avx2` and `Isa::Avx512`, each detected at run time;
+    // indices validated < J.
+    unsafe {
+        if isa == Isa::Avx512 {
+            super::avx2::lbs_avx512::<K, N, I, W>(palette, pos, nrm, idx, val, out_p, out_n)
+        } else {
+            super::avx2::lbs::<K, N, I, W>(palette, pos, nrm, idx, val, out_p, out_n)
+        }
+    }
 }
 
 /// Normal by the cofactor of the blended 3×3 (see the module docs).
