@@ -124,13 +124,25 @@ type WeightBuf = [f32; WEIGHT_BLOCK * 8];
 /// the quantised layouts more than the bytes they save. (The type tests are resolved at compile
 /// time.)
 #[inline(always)]
-unsafe fn f32_weights<W: WeightValue>(val: *const W, count: usize, buf: &mut WeightBuf) -> *const f32 {
+unsafe fn f32_weights<W: WeightValue, const WIDE: bool>(val: *const W, count: usize, buf: &mut WeightBuf) -> *const f32 {
     let id = TypeId::of::<W>();
     if id == TypeId::of::<f32>() {
         return val as *const f32;
     }
     let out = buf.as_mut_ptr();
     let mut i = 0;
+    // Sixteen per vector with AVX-512F (callers enable it when `WIDE`).
+    while WIDE && i + 16 <= count {
+        let x = if id == TypeId::of::<u16>() {
+            let u = _mm512_cvtepu16_epi32(_mm256_loadu_si256(val.add(i) as *const __m256i));
+            _mm512_mul_ps(_mm512_cvtepi32_ps(u), _mm512_set1_ps(1.0 / 65535.0))
+        } else {
+            let u = _mm512_cvtepu8_epi32(_mm_loadu_si128(val.add(i) as *const __m128i));
+            _mm512_mul_ps(_mm512_cvtepi32_ps(u), _mm512_set1_ps(1.0 / 255.0))
+        };
+        _mm512_storeu_ps(out.add(i), x);
+        i += 16;
+    }
     while i + 8 <= count {
         let x = if id == TypeId::of::<u16>() {
             let u = _mm256_cvtepu16_epi32(_mm_loadu_si128(val.add(i) as *const __m128i));
@@ -162,7 +174,7 @@ unsafe fn splat(w: *const f32) -> __m256 {
 /// joints) the sign of `dot(q_b, q_first)` is taken here from the rotations at `rot`
 /// (`rot_stride` floats apart).
 #[inline(always)]
-unsafe fn aligned_offsets<const K: usize, I: JointIndex>(
+unsafe fn aligned_offsets<const K: usize, I: JointIndex, const TABLE: bool>(
     idx: *const I,
     table: &[u32],
     num_joints: usize,
@@ -170,23 +182,62 @@ unsafe fn aligned_offsets<const K: usize, I: JointIndex>(
     rot_stride: usize,
     entry_bytes: usize,
 ) -> [usize; K] {
+    let joints = joint_indices::<K, I>(idx);
     let mut off = [0usize; K];
-    let first = (*idx).index();
-    off[0] = first * entry_bytes;
-    if table.is_empty() {
-        let q0 = _mm_loadu_ps(rot.add(first * rot_stride));
-        for (i, o) in off.iter_mut().enumerate().skip(1) {
-            let b = (*idx.add(i)).index();
-            let flip = _mm_cvtss_f32(dot4(_mm_loadu_ps(rot.add(b * rot_stride)), q0)).is_sign_negative();
-            *o = (b + if flip { num_joints } else { 0 }) * entry_bytes;
+    off[0] = joints[0] * entry_bytes;
+    // Indexed loops, so that they are unrolled.
+    #[allow(clippy::needless_range_loop)]
+    if TABLE {
+        let row = table.as_ptr().add(joints[0] * num_joints);
+        for i in 1..K {
+            off[i] = *row.add(joints[i]) as usize;
         }
     } else {
-        let row = table.as_ptr().add(first * num_joints);
-        for (i, o) in off.iter_mut().enumerate().skip(1) {
-            *o = *row.add((*idx.add(i)).index()) as usize;
+        let q0 = _mm_loadu_ps(rot.add(joints[0] * rot_stride));
+        for i in 1..K {
+            let b = joints[i];
+            let flip = _mm_cvtss_f32(dot4(_mm_loadu_ps(rot.add(b * rot_stride)), q0)).is_sign_negative();
+            off[i] = (b + if flip { num_joints } else { 0 }) * entry_bytes;
         }
     }
     off
+}
+
+/// `[e(0), e(1), …]` for the listed lanes, written out so that the values stay in registers.
+/// (Filled by a loop, the blends lived on the stack, and so did every transpose stage after
+/// them: about ten extra loads and stores per vertex.)
+macro_rules! each_lane {
+    (|$l:ident| $e:expr; $($i:literal)*) => {
+        [$({
+            let $l = $i;
+            lane_boundary::<K>();
+            $e
+        }),*]
+    };
+}
+/// [`each_lane`] over lanes 0..8.
+macro_rules! eight {
+    (|$l:ident| $e:expr) => {
+        each_lane!(|$l| $e; 0 1 2 3 4 5 6 7)
+    };
+}
+/// [`each_lane`] over lanes 0..16.
+macro_rules! sixteen {
+    (|$l:ident| $e:expr) => {
+        each_lane!(|$l| $e; 0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15)
+    };
+}
+
+/// Between two vertices' blends when K > 4: an empty `asm!` that the compiler may not move
+/// memory accesses across. Without it, for large K, it hoists every vertex's index and palette
+/// loads above the first blend and then spills the registers holding them (hundreds of stack
+/// accesses per sixteen vertices at K = 8). The CPU reorders the loads anyway.
+#[inline(always)]
+fn lane_boundary<const K: usize>() {
+    if K > 4 {
+        // SAFETY: an empty instruction sequence; it reads and writes nothing.
+        unsafe { std::arch::asm!("", options(nostack, preserves_flags)) }
+    }
 }
 
 // ---- eight vertices at a time (structure of arrays) ----
@@ -415,10 +466,10 @@ const fn swap_stage(bit: u32) -> [Perm; 2] {
 }
 static TRANSPOSE16: [[Perm; 2]; 4] = [swap_stage(0), swap_stage(1), swap_stage(2), swap_stage(3)];
 
-/// In-register 16×16 transpose: on return lane `l` of `a[c]` is lane `c` of the input `a[l]`.
+/// In-register 16×16 transpose: lane `l` of output `c` is lane `c` of input `l`.
 /// Four stages of [`swap_stage`], 64 two-table permutes.
 #[inline(always)]
-unsafe fn transpose16(a: &mut [__m512; 16]) {
+unsafe fn transpose16(mut a: [__m512; 16]) -> [__m512; 16] {
     for (bit, [lo, hi]) in TRANSPOSE16.iter().enumerate() {
         let (lo, hi) = (perm(lo), perm(hi));
         let step = 1 << bit;
@@ -430,6 +481,7 @@ unsafe fn transpose16(a: &mut [__m512; 16]) {
             }
         }
     }
+    a
 }
 
 /// The two permutes that gather component `k` of sixteen packed points `[x y z]·16` held in
@@ -578,15 +630,11 @@ unsafe fn lbs_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue,
     let mut buf: WeightBuf = [0.0; WEIGHT_BLOCK * 8];
     for v0 in (0..m).step_by(WEIGHT_BLOCK) {
         let v1 = (v0 + WEIGHT_BLOCK).min(m);
-        let w = f32_weights(val.add(v0 * K), (v1 - v0) * K, &mut buf);
+        let w = f32_weights::<W, WIDE>(val.add(v0 * K), (v1 - v0) * K, &mut buf);
         let mut v = v0;
         // Sixteen at a time: the point transform and the cofactor normal in SoA form.
         while WIDE && v + 16 <= v1 {
-            let mut a = [_mm512_setzero_ps(); 16];
-            for (l, a) in a.iter_mut().enumerate() {
-                *a = blend16(affine_entries::<K, I>(pal, idx.add((v + l) * K)), w.add((v + l - v0) * K));
-            }
-            transpose16(&mut a);
+            let a = transpose16(sixteen!(|l| blend16(affine_entries::<K, I>(pal, idx.add((v + l) * K)), w.add((v + l - v0) * K))));
             let (c0, c1, c2, t) = (column16(&a, 0), column16(&a, 1), column16(&a, 2), column16(&a, 3));
             let p = V16::load(pos.as_ptr().add(v));
             c0.mul_add(p.x, c1.mul_add(p.y, c2.mul_add(p.z, t))).store(out_p.as_mut_ptr().add(v));
@@ -623,11 +671,36 @@ unsafe fn cofactor_normals16(c0: V16, c1: V16, c2: V16, n: V16) -> V16 {
 /// The palette entries of one vertex's K joints.
 #[inline(always)]
 unsafe fn affine_entries<const K: usize, I: JointIndex>(pal: *const Affine16, idx: *const I) -> [*const f32; K] {
-    let mut e = [std::ptr::null(); K];
-    for (i, e) in e.iter_mut().enumerate() {
-        *e = pal.add((*idx.add(i)).index()) as *const f32;
+    joint_indices::<K, I>(idx).map(|j| pal.add(j) as *const f32)
+}
+
+/// One vertex's K joint indices, read in 8- and 4-byte words (eight u8 indices per load, four
+/// u16, two u32) and split with shifts: the blend is bound by loads, and an index load per
+/// influence is a third of them. Reads exactly the K indices' bytes.
+#[inline(always)]
+unsafe fn joint_indices<const K: usize, I: JointIndex>(idx: *const I) -> [usize; K] {
+    let size = std::mem::size_of::<I>();
+    let (bits, mask) = (8 * size as u32, u64::MAX >> (64 - 8 * size));
+    let mut out = [0; K];
+    let mut i = 0;
+    while (K - i) * size >= 8 {
+        let word = (idx.add(i) as *const u64).read_unaligned();
+        for b in 0..8 / size {
+            out[i + b] = ((word >> (bits * b as u32)) & mask) as usize;
+        }
+        i += 8 / size;
     }
-    e
+    if (K - i) * size >= 4 {
+        let word = (idx.add(i) as *const u32).read_unaligned() as u64;
+        for b in 0..4 / size {
+            out[i + b] = ((word >> (bits * b as u32)) & mask) as usize;
+        }
+        i += 4 / size;
+    }
+    for (i, o) in out.iter_mut().enumerate().skip(i) {
+        *o = (*idx.add(i)).index();
+    }
+    out
 }
 
 /// The weighted sum of K 16-float palette entries (64-byte aligned) in one 512-bit register,
@@ -636,8 +709,10 @@ unsafe fn affine_entries<const K: usize, I: JointIndex>(pal: *const Affine16, id
 #[inline(always)]
 unsafe fn blend16<const K: usize>(e: [*const f32; K], w: *const f32) -> __m512 {
     let mut a = _mm512_mul_ps(_mm512_set1_ps(*w), _mm512_load_ps(e[0]));
-    for (i, e) in e.into_iter().enumerate().skip(1) {
-        a = _mm512_fmadd_ps(_mm512_set1_ps(*w.add(i)), _mm512_load_ps(e), a);
+    // Indexed, so that the loop is unrolled: an iterator over `e` kept the pointers on the stack.
+    #[allow(clippy::needless_range_loop)]
+    for i in 1..K {
+        a = _mm512_fmadd_ps(_mm512_set1_ps(*w.add(i)), _mm512_load_ps(e[i]), a);
     }
     a
 }
@@ -671,8 +746,8 @@ unsafe fn cross_yzx(u: __m128, u_yzx: __m128, b: __m128) -> __m128 {
 /// The hemisphere-aligned, weighted sum of one vertex's dual quaternions (not normalised);
 /// `pal` holds `2J` entries (see [`aligned_offsets`]).
 #[inline(always)]
-unsafe fn blend_dq<const K: usize, I: JointIndex>(pal: *const Dq8, num_joints: usize, table: &[u32], iv: *const I, wv: *const f32) -> __m256 {
-    let off = aligned_offsets::<K, I>(iv, table, num_joints, pal as *const f32, 8, std::mem::size_of::<Dq8>());
+unsafe fn blend_dq<const K: usize, I: JointIndex, const TABLE: bool>(pal: *const Dq8, num_joints: usize, table: &[u32], iv: *const I, wv: *const f32) -> __m256 {
+    let off = aligned_offsets::<K, I, TABLE>(iv, table, num_joints, pal as *const f32, 8, std::mem::size_of::<Dq8>());
     let base = pal as *const u8;
     let mut acc = _mm256_mul_ps(splat(wv), _mm256_load_ps(base.add(off[0]) as *const f32));
     for i in 1..K {
@@ -696,19 +771,37 @@ pub(crate) unsafe fn dqs<const K: usize, const N: bool, I: JointIndex, W: Weight
     out_p: &mut [[f32; 3]],
     out_n: &mut [[f32; 3]],
 ) {
+    if table.is_empty() {
+        dqs_body::<K, N, I, W, false>(palette, table, pos, nrm, idx, val, out_p, out_n)
+    } else {
+        dqs_body::<K, N, I, W, true>(palette, table, pos, nrm, idx, val, out_p, out_n)
+    }
+}
+
+/// The DQS loop; `TABLE` says whether `table` is there (the choice made once per chunk, so
+/// that the unrolled blends have no branches).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn dqs_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue, const TABLE: bool>(
+    palette: &[Dq8],
+    table: &[u32],
+    pos: &[[f32; 3]],
+    nrm: &[[f32; 3]],
+    idx: &[I],
+    val: &[W],
+    out_p: &mut [[f32; 3]],
+    out_n: &mut [[f32; 3]],
+) {
     let m = pos.len();
     let j = palette.len() / 2;
     let (pal, idx, val) = (palette.as_ptr(), idx.as_ptr(), val.as_ptr());
     let mut buf: WeightBuf = [0.0; WEIGHT_BLOCK * 8];
     for v0 in (0..m).step_by(WEIGHT_BLOCK) {
         let v1 = (v0 + WEIGHT_BLOCK).min(m);
-        let w = f32_weights(val.add(v0 * K), (v1 - v0) * K, &mut buf);
+        let w = f32_weights::<W, false>(val.add(v0 * K), (v1 - v0) * K, &mut buf);
         let mut v = v0;
         while v + 8 <= v1 {
-            let mut q = [_mm256_setzero_ps(); 8];
-            for (l, q) in q.iter_mut().enumerate() {
-                *q = blend_dq::<K, I>(pal, j, table, idx.add((v + l) * K), w.add((v + l - v0) * K));
-            }
+            let q = eight!(|l| blend_dq::<K, I, TABLE>(pal, j, table, idx.add((v + l) * K), w.add((v + l - v0) * K)));
             let [rx, ry, rz, rw, dx, dy, dz, dw] = transpose_dq8(&q);
             let s = two_over_norm2(rx, ry, rz, rw);
             let u = V8 { x: rx, y: ry, z: rz };
@@ -722,7 +815,7 @@ pub(crate) unsafe fn dqs<const K: usize, const N: bool, I: JointIndex, W: Weight
             v += 8;
         }
         for v in v..v1 {
-            let acc = blend_dq::<K, I>(pal, j, table, idx.add(v * K), w.add((v - v0) * K));
+            let acc = blend_dq::<K, I, TABLE>(pal, j, table, idx.add(v * K), w.add((v - v0) * K));
             let (r, d) = (_mm256_castps256_ps128(acc), _mm256_extractf128_ps::<1>(acc));
             let ws = _mm256_permute_ps::<0xFF>(acc);
             let (rw, dw) = (_mm256_castps256_ps128(ws), _mm256_extractf128_ps::<1>(ws));
@@ -746,7 +839,7 @@ pub(crate) unsafe fn dqs<const K: usize, const N: bool, I: JointIndex, W: Weight
 /// the blended LBS matrix (lane 3 is not meaningful).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-unsafe fn blend_cor<const K: usize, I: JointIndex>(
+unsafe fn blend_cor<const K: usize, I: JointIndex, const TABLE: bool>(
     packed: *const Affine16,
     quats: *const Q4,
     num_joints: usize,
@@ -755,9 +848,9 @@ unsafe fn blend_cor<const K: usize, I: JointIndex>(
     wv: *const f32,
     c: __m128,
 ) -> (__m128, __m128) {
-    let e = cor_entries::<K, I>(packed, quats, num_joints, table, iv);
+    let e = cor_entries::<K, I, TABLE>(packed, quats, num_joints, table, iv);
     let (mut a01, mut a23) = (_mm256_setzero_ps(), _mm256_setzero_ps());
-    for (i, e) in e.into_iter().enumerate() {
+    for (i, &e) in e.iter().enumerate() {
         let w = splat(wv.add(i));
         a01 = _mm256_fmadd_ps(w, _mm256_load_ps(e), a01);
         a23 = _mm256_fmadd_ps(w, _mm256_load_ps(e.add(8)), a23);
@@ -771,10 +864,10 @@ unsafe fn blend_cor<const K: usize, I: JointIndex>(
 /// The packed palette entry of each of one vertex's K influences, each in the hemisphere of its
 /// first rotation (see [`cor`]).
 #[inline(always)]
-unsafe fn cor_entries<const K: usize, I: JointIndex>(packed: *const Affine16, quats: *const Q4, num_joints: usize, table: &[u32], iv: *const I) -> [*const f32; K] {
-    let off = aligned_offsets::<K, I>(iv, table, num_joints, quats as *const f32, 4, std::mem::size_of::<Affine16>());
+unsafe fn cor_entries<const K: usize, I: JointIndex, const TABLE: bool>(packed: *const Affine16, quats: *const Q4, num_joints: usize, table: &[u32], iv: *const I) -> [*const f32; K] {
+    let off = aligned_offsets::<K, I, TABLE>(iv, table, num_joints, quats as *const f32, 4, std::mem::size_of::<Affine16>());
     let mut e = [std::ptr::null(); K];
-    for (e, o) in e.iter_mut().zip(off) {
+    for (e, &o) in e.iter_mut().zip(&off) {
         *e = (packed as *const u8).add(o) as *const f32;
     }
     e
@@ -801,7 +894,11 @@ pub(crate) unsafe fn cor<const K: usize, const N: bool, I: JointIndex, W: Weight
     out_p: &mut [[f32; 3]],
     out_n: &mut [[f32; 3]],
 ) {
-    cor_body::<K, N, I, W, false>(packed, quats, table, centres, pos, nrm, idx, val, out_p, out_n)
+    if table.is_empty() {
+        cor_body::<K, N, I, W, false, false>(packed, quats, table, centres, pos, nrm, idx, val, out_p, out_n)
+    } else {
+        cor_body::<K, N, I, W, false, true>(packed, quats, table, centres, pos, nrm, idx, val, out_p, out_n)
+    }
 }
 
 /// [`cor`] with AVX-512F, sixteen vertices at a time: each vertex's packed entries are blended
@@ -822,14 +919,19 @@ pub(crate) unsafe fn cor_avx512<const K: usize, const N: bool, I: JointIndex, W:
     out_p: &mut [[f32; 3]],
     out_n: &mut [[f32; 3]],
 ) {
-    cor_body::<K, N, I, W, true>(packed, quats, table, centres, pos, nrm, idx, val, out_p, out_n)
+    if table.is_empty() {
+        cor_body::<K, N, I, W, true, false>(packed, quats, table, centres, pos, nrm, idx, val, out_p, out_n)
+    } else {
+        cor_body::<K, N, I, W, true, true>(packed, quats, table, centres, pos, nrm, idx, val, out_p, out_n)
+    }
 }
 
 /// The CoR loop; `WIDE` runs sixteen vertices at a time in 512-bit registers (callers enable
-/// AVX-512F), else eight in 256-bit ones.
+/// AVX-512F), else eight in 256-bit ones. `TABLE` says whether `table` is there (as in
+/// [`dqs_body`]).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-unsafe fn cor_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue, const WIDE: bool>(
+unsafe fn cor_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue, const WIDE: bool, const TABLE: bool>(
     packed: &[Affine16],
     quats: &[Q4],
     table: &[u32],
@@ -847,14 +949,10 @@ unsafe fn cor_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue,
     let mut buf: WeightBuf = [0.0; WEIGHT_BLOCK * 8];
     for v0 in (0..m).step_by(WEIGHT_BLOCK) {
         let v1 = (v0 + WEIGHT_BLOCK).min(m);
-        let w = f32_weights(val.add(v0 * K), (v1 - v0) * K, &mut buf);
+        let w = f32_weights::<W, WIDE>(val.add(v0 * K), (v1 - v0) * K, &mut buf);
         let mut v = v0;
         while WIDE && v + 16 <= v1 {
-            let mut a = [_mm512_setzero_ps(); 16];
-            for (l, a) in a.iter_mut().enumerate() {
-                *a = blend16(cor_entries::<K, I>(pp, qp, j, table, idx.add((v + l) * K)), w.add((v + l - v0) * K));
-            }
-            transpose16(&mut a);
+            let a = transpose16(sixteen!(|l| blend16(cor_entries::<K, I, TABLE>(pp, qp, j, table, idx.add((v + l) * K)), w.add((v + l - v0) * K))));
             // Rows 3 (a[3], a[7], a[11], a[15]) are the rotation.
             let c = V16::load(cp.add(v));
             let moved = column16(&a, 0).mul_add(c.x, column16(&a, 1).mul_add(c.y, column16(&a, 2).mul_add(c.z, column16(&a, 3))));
@@ -867,10 +965,8 @@ unsafe fn cor_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue,
             v += 16;
         }
         while v + 8 <= v1 {
-            let (mut q, mut moved) = ([_mm_setzero_ps(); 8], [_mm_setzero_ps(); 8]);
-            for l in 0..8 {
-                (q[l], moved[l]) = blend_cor::<K, I>(pp, qp, j, table, idx.add((v + l) * K), w.add((v + l - v0) * K), point(cp, v + l, m));
-            }
+            let blends = eight!(|l| blend_cor::<K, I, TABLE>(pp, qp, j, table, idx.add((v + l) * K), w.add((v + l - v0) * K), point(cp, v + l, m)));
+            let (q, moved) = (blends.map(|b| b.0), blends.map(|b| b.1));
             // Lane l of each component register is vertex v + l.
             let (mut qt, mut mt) = ([_mm256_setzero_ps(); 4], [_mm256_setzero_ps(); 4]);
             for r in 0..4 {
@@ -890,7 +986,7 @@ unsafe fn cor_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue,
         }
         for v in v..v1 {
             let c = point(cp, v, m);
-            let (q, moved) = blend_cor::<K, I>(pp, qp, j, table, idx.add(v * K), w.add((v - v0) * K), c);
+            let (q, moved) = blend_cor::<K, I, TABLE>(pp, qp, j, table, idx.add(v * K), w.add((v - v0) * K), c);
             let s = _mm_div_ps(_mm_set1_ps(2.0), _mm_max_ps(dot4(q, q), _mm_set1_ps(1e-30)));
             let (qw, q_yzx) = (_mm_permute_ps::<0xFF>(q), yzx(q));
             // Rotation of x by q/|q|: x + s·(u × (u × x) + q_w (u × x)).
