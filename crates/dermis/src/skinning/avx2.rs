@@ -20,7 +20,11 @@
 //!   point transform, the cofactor normal and CoR's rotation run over sixteen lanes;
 //! - the hemisphere test of DQS and CoR is one table load per influence
 //!   ([`aligned_offsets`]), and CoR's rotation rides in the spare lanes of its LBS matrix;
-//! - quantised weights are widened to f32 a block at a time ([`f32_weights`]);
+//! - quantised weights are widened to f32 a block at a time ([`f32_weights`]), and joint
+//!   indices are read several per load ([`joint_indices`]), so the compact layouts cost no more
+//!   work per vertex than f32 and move fewer bytes;
+//! - the 8 or 16 blends of a block are written out (`each_lane!`) so that they, and every
+//!   transpose stage after them, stay in registers;
 //! - points are read and written 16 bytes at a time where the next vertex's slot exists (the
 //!   4th lane is garbage that the next vertex overwrites), 12 bytes at the end of a chunk, so no
 //!   thread writes outside its own chunk.
@@ -118,7 +122,7 @@ const WEIGHT_BLOCK: usize = 64;
 type WeightBuf = [f32; WEIGHT_BLOCK * 8];
 
 /// The `count` weights at `val` as f32: `val` itself when they are f32, else converted into
-/// `buf`, eight per vector (u8/u16 unorm → f32, the same operations as
+/// `buf`, sixteen per vector with AVX-512F, else eight (u8/u16 unorm → f32, the same operations as
 /// [`WeightValue::weight`], so bit for bit its result). The kernels then broadcast every
 /// weight straight from memory, a load with no shuffle; converting one weight at a time cost
 /// the quantised layouts more than the bytes they save. (The type tests are resolved at compile
@@ -215,13 +219,13 @@ macro_rules! each_lane {
         }),*]
     };
 }
-/// [`each_lane`] over lanes 0..8.
+/// `each_lane!` over lanes 0..8.
 macro_rules! eight {
     (|$l:ident| $e:expr) => {
         each_lane!(|$l| $e; 0 1 2 3 4 5 6 7)
     };
 }
-/// [`each_lane`] over lanes 0..16.
+/// `each_lane!` over lanes 0..16.
 macro_rules! sixteen {
     (|$l:ident| $e:expr) => {
         each_lane!(|$l| $e; 0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15)
