@@ -209,7 +209,8 @@ unsafe fn aligned_offsets<const K: usize, I: JointIndex, const TABLE: bool>(
 
 /// `[e(0), e(1), …]` for the listed lanes, written out so that the values stay in registers.
 /// (Filled by a loop, the blends lived on the stack, and so did every transpose stage after
-/// them: about ten extra loads and stores per vertex.)
+/// them: about ten extra loads and stores per vertex.) Used inside the kernels, whose `K` it
+/// passes to [`lane_boundary`] before each lane.
 macro_rules! each_lane {
     (|$l:ident| $e:expr; $($i:literal)*) => {
         [$({
@@ -870,11 +871,7 @@ unsafe fn blend_cor<const K: usize, I: JointIndex, const TABLE: bool>(
 #[inline(always)]
 unsafe fn cor_entries<const K: usize, I: JointIndex, const TABLE: bool>(packed: *const Affine16, quats: *const Q4, num_joints: usize, table: &[u32], iv: *const I) -> [*const f32; K] {
     let off = aligned_offsets::<K, I, TABLE>(iv, table, num_joints, quats as *const f32, 4, std::mem::size_of::<Affine16>());
-    let mut e = [std::ptr::null(); K];
-    for (e, &o) in e.iter_mut().zip(&off) {
-        *e = (packed as *const u8).add(o) as *const f32;
-    }
-    e
+    off.map(|o| (packed as *const u8).add(o) as *const f32)
 }
 
 /// CoR over one chunk: `v' = R(q̂)(v − c) + (Σ wᵢ Eᵢ) c`, `n' = R(q̂) n`; `centres` `[m]`.
