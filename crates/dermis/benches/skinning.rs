@@ -2,7 +2,7 @@
 //! compact weight layouts, a memory-bandwidth probe, and LBS's achieved fraction of it.
 //!
 //! `cargo bench -p dermis --bench skinning` (set `DERMIS_BENCH_SIZES=10000,100000` to shorten).
-//! Byte accounting: see `dermis::skinning::probe::bytes_per_vertex` (56 B/vertex for K = 4,
+//! Byte accounting: see `dermis::skinning::probe::bytes_per_vertex` (48 B/vertex for K = 4,
 //! positions only, standard layout; 40 on u16, 32 on u8).
 
 use std::borrow::Cow;
@@ -119,7 +119,7 @@ fn achieved_fraction(_: &mut Criterion) {
     let pal = palette();
     let s = Skinner::new(&pos[..], None, (&w).into(), JOINTS, Method::Lbs, None).unwrap();
     let mut out = vec![[0.0f32; 3]; n];
-    let bpv = probe::bytes_per_vertex(32, false) as f64;
+    let bpv = probe::bytes_per_vertex(24, false) as f64;
     for (t, pool) in pools() {
         let bw = pool.install(|| probe::measure(32 << 20, 5));
         let mut times: Vec<f64> = (0..15)

@@ -324,6 +324,38 @@ fn bad_input_is_refused_with_the_element_named() {
     assert!(s.skin_batch(&frames[..5], &mut out, None).unwrap_err().to_string().contains("[F, 3]"));
     assert!(s.skin_frame(&frames[..3], &mut Scratch::default(), &mut out, None).unwrap_err().to_string().contains("out_positions"));
     assert!(Method::parse("spline").unwrap_err().to_string().contains("lbs, dqs, sbs, cor"));
+    let too_many = dermis::skinning::MAX_JOINTS + 1;
+    assert!(err(Skinner::new(&pos[..], None, (&w).into(), too_many, Method::Lbs, None)).contains("u16"));
+}
+
+/// The kernels read the standard layout's joint indices as u16: the last joint a skinner takes
+/// (index 65535) must still move its vertices, by every method and kernel.
+#[test]
+fn the_highest_joint_index_skins_its_vertices() {
+    let j = dermis::skinning::MAX_JOINTS;
+    let (pos, _, _) = random_mesh(40, 1, 1, 21);
+    // Even vertices follow the last joint, odd ones the first; half of each weight on joint 1.
+    let idx: Vec<u32> = (0..pos.len()).flat_map(|v| [if v % 2 == 0 { (j - 1) as u32 } else { 0 }, 1]).collect();
+    let w = Weights::new(2, idx, vec![0.5; 2 * pos.len()], j).unwrap();
+    let mut palette = vec![Mat4::IDENTITY; j];
+    palette[j - 1] = Mat4::from_rotation_translation(Quat::from_rotation_z(0.4), Vec3::new(0.0, 0.0, 2.0));
+    for method in [Method::Lbs, Method::Dqs, Method::Cor] {
+        let mut s = Skinner::new(&pos[..], None, (&w).into(), j, method, None).unwrap();
+        let fast = skin_with(&s, &palette);
+        s.force_baseline_simd();
+        let portable = skin_with(&s, &palette);
+        for (v, (p, (a, b))) in pos.iter().zip(fast.iter().zip(&portable)).enumerate() {
+            assert!(max_err(&[*a], &[*b]) < 1e-5, "{method:?} vertex {v}: {a:?} vs portable {b:?}");
+            let moved = (Vec3::from(*a) - Vec3::from(*p)).length() > 0.5;
+            assert_eq!(moved, v % 2 == 0, "{method:?} vertex {v}: {p:?} → {a:?}");
+        }
+    }
+}
+
+fn skin_with(s: &Skinner, palette: &[Mat4]) -> Vec<[f32; 3]> {
+    let mut out = vec![[0.0f32; 3]; s.num_vertices()];
+    s.skin_frame(palette, &mut Scratch::default(), &mut out, None).unwrap();
+    out
 }
 
 /// The hand-vectorised kernels (AVX2, and AVX-512 for LBS and CoR, picked at run time) against the portable ones, over every

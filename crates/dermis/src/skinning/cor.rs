@@ -278,11 +278,12 @@ pub(crate) fn centres_of_rotation(positions: &[[f32; 3]], faces: Option<&[[u32; 
 /// # Errors
 /// As [`crate::skinning::Skinner::new`] for bad shapes, plus bad faces.
 pub fn compute_centres(positions: &[[f32; 3]], faces: Option<&[[u32; 3]]>, weights: &crate::weights::Weights, options: &CorOptions) -> Result<Vec<[f32; 3]>> {
-    weights.validate(u32::MAX as usize)?;
+    weights.validate(super::engine::MAX_JOINTS)?;
     if weights.num_vertices() != positions.len() {
         return Err(Error::invalid("weights", format!("weights for {} vertices, but the mesh has {}", weights.num_vertices(), positions.len())));
     }
-    let view = WeightsView::F32(crate::skinning::layout::WeightTable { k: weights.k, indices: &weights.indices, values: &weights.values });
+    let indices: Vec<u16> = weights.indices.iter().map(|&j| j as u16).collect();
+    let view = WeightsView::F32(crate::skinning::layout::WeightTable { k: weights.k, indices: &indices, values: &weights.values });
     centres_of_rotation(positions, faces, &view, options)
 }
 

@@ -65,7 +65,8 @@ impl Method {
 /// The weights a [`Skinner`] reads: standard or compact, borrowed or owned.
 #[derive(Debug, Clone)]
 pub enum SkinWeights<'a> {
-    /// u32 indices, f32 weights.
+    /// f32 weights. The skinner keeps its own u16 copy of the u32 joint indices, as ozz and
+    /// glTF (`JOINTS_n`) store them, so that its kernels read 6 bytes per influence, not 8.
     Standard(Cow<'a, Weights>),
     /// Quantised u8/u16 layout.
     Compact(Cow<'a, CompactWeights>),
@@ -79,17 +80,18 @@ impl SkinWeights<'_> {
         }
     }
 
-    /// Bytes of weight data per vertex (indices + values).
+    /// Bytes of weight data the kernels read per vertex (indices + values).
     pub fn bytes_per_vertex(&self) -> usize {
         match self {
-            SkinWeights::Standard(w) => 8 * w.k,
+            SkinWeights::Standard(w) => 6 * w.k,
             SkinWeights::Compact(w) => w.bytes_per_vertex(),
         }
     }
 
-    fn view(&self) -> WeightsView<'_> {
+    /// The kernels' view; `indices16` is the u16 copy of the standard layout's indices.
+    fn view<'s>(&'s self, indices16: &'s [u16]) -> WeightsView<'s> {
         match self {
-            SkinWeights::Standard(w) => WeightsView::F32(WeightTable { k: w.k, indices: &w.indices, values: &w.values }),
+            SkinWeights::Standard(w) => WeightsView::F32(WeightTable { k: w.k, indices: indices16, values: &w.values }),
             SkinWeights::Compact(c) => match &**c {
                 CompactWeights::U8 { k, indices, values } => WeightsView::U8(WeightTable { k: *k, indices, values }),
                 CompactWeights::U16 { k, indices, values } => WeightsView::U16(WeightTable { k: *k, indices, values }),
@@ -113,7 +115,7 @@ impl<'a> From<&'a CompactWeights> for SkinWeights<'a> {
 /// A typed view of the weight table, one variant per layout.
 #[derive(Clone, Copy)]
 pub(crate) enum WeightsView<'a> {
-    F32(WeightTable<'a, u32, f32>),
+    F32(WeightTable<'a, u16, f32>),
     U16(WeightTable<'a, u16, u16>),
     U8(WeightTable<'a, u8, u8>),
 }
@@ -334,6 +336,9 @@ macro_rules! dispatch {
 pub(crate) use dispatch;
 pub(crate) use with_k;
 
+/// The most joints a skinner takes: joint indices are u16 in every layout the kernels read.
+pub const MAX_JOINTS: usize = 1 << 16;
+
 /// Tolerance on `|S − I|` below which DQS treats a transform as rigid (fast path).
 const DQS_RIGID_TOLERANCE: f64 = 1e-5;
 /// Tolerance on `|S − I|` above which SBS and CoR refuse a transform as non-rigid.
@@ -367,6 +372,8 @@ pub struct Skinner<'a> {
     positions: Cow<'a, [[f32; 3]]>,
     normals: Option<Cow<'a, [[f32; 3]]>>,
     weights: SkinWeights<'a>,
+    /// The standard layout's joint indices as u16 (empty for the compact layouts).
+    indices16: Vec<u16>,
     num_joints: usize,
     method: Method,
     prepared: Prepared<'a>,
@@ -419,11 +426,11 @@ impl<'a> Skinner<'a> {
         s.prepared = match method {
             Method::Lbs => Prepared::Lbs,
             Method::Dqs => Prepared::Dqs,
-            Method::Sbs => Prepared::Sbs(sbs::BoneSets::new(&s.positions, &s.weights.view())),
+            Method::Sbs => Prepared::Sbs(sbs::BoneSets::new(&s.positions, &s.weights.view(&s.indices16))),
             Method::Cor => Prepared::Cor(Cow::Owned(cor::centres_of_rotation(
                 &s.positions,
                 faces,
-                &s.weights.view(),
+                &s.weights.view(&s.indices16),
                 &cor::CorOptions::default(),
             )?)),
         };
@@ -466,6 +473,12 @@ impl<'a> Skinner<'a> {
         if num_joints == 0 {
             return Err(Error::invalid("transforms", "no joints: a skinning palette needs at least one transform"));
         }
+        if num_joints > MAX_JOINTS {
+            return Err(Error::invalid(
+                "transforms",
+                format!("{num_joints} joints; the skinning kernels index joints with u16 (as glTF's JOINTS_n do), so at most {MAX_JOINTS}"),
+            ));
+        }
         let k = weights.k();
         if k == 0 || k > MAX_INFLUENCES {
             return Err(Error::invalid("weights", format!("k = {k} influences per vertex; dermis supports 1 to {MAX_INFLUENCES}")));
@@ -474,7 +487,12 @@ impl<'a> Skinner<'a> {
             SkinWeights::Standard(w) => w.validate(num_joints)?,
             SkinWeights::Compact(c) => c.dequantize().validate(num_joints)?,
         }
-        let view = weights.view();
+        let indices16: Vec<u16> = match &weights {
+            // Lossless: validate() checked every index against num_joints ≤ MAX_JOINTS.
+            SkinWeights::Standard(w) => w.indices.iter().map(|&j| j as u16).collect(),
+            SkinWeights::Compact(_) => Vec::new(),
+        };
+        let view = weights.view(&indices16);
         let nw = match view {
             WeightsView::F32(t) => t.num_vertices(),
             WeightsView::U16(t) => t.num_vertices(),
@@ -484,7 +502,7 @@ impl<'a> Skinner<'a> {
             return Err(Error::invalid("weights", format!("weights for {nw} vertices, but the mesh has {n}")));
         }
         check_weight_sums(&view, n)?;
-        Ok(Skinner { positions, normals, weights, num_joints, method, prepared: Prepared::Lbs, isa: Isa::detect() })
+        Ok(Skinner { positions, normals, weights, indices16, num_joints, method, prepared: Prepared::Lbs, isa: Isa::detect() })
     }
 
     /// Number of vertices `n`.
@@ -645,7 +663,7 @@ impl<'a> Skinner<'a> {
         let inputs = Inputs {
             positions: &self.positions,
             normals: self.normals.as_deref(),
-            weights: self.weights.view(),
+            weights: self.weights.view(&self.indices16),
             isa: self.isa,
         };
         if self.method != Method::Lbs {

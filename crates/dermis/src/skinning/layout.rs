@@ -1,11 +1,12 @@
-//! Weight layouts the kernels read: the standard [`Weights`] (u32 joint, f32 weight per slot)
-//! and a compact quantised layout ([`CompactWeights`]) that moves fewer bytes per vertex.
+//! Weight layouts the kernels read: the standard [`Weights`] (f32 weight per slot, its u32
+//! joint indices read as the skinner's u16 copy) and a compact quantised layout
+//! ([`CompactWeights`]) that moves fewer bytes per vertex.
 //!
 //! Bytes read per vertex for the weights, `K` influences:
 //!
 //! | layout | index | weight | bytes/vertex (K = 4) |
 //! |---|---|---|---|
-//! | [`Weights`] | u32 | f32 | 32 |
+//! | [`Weights`] | u16 (the skinner's copy) | f32 | 24 |
 //! | [`CompactWeights::U16`] | u16 | u16 (unorm, 1/65535) | 16 |
 //! | [`CompactWeights::U8`] | u8 (≤ 256 joints) | u8 (unorm, 1/255) | 8 |
 //!
