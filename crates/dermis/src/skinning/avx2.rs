@@ -302,10 +302,12 @@ unsafe fn transpose4x2(r: &mut [__m256; 4]) {
     r[3] = _mm256_shuffle_ps::<0b11_10_11_10>(t1, t3);
 }
 
-/// An 8×8 transpose of eight dual quaternions `[r | d]` (vertex `j` in `q[j]`) into
-/// `[rx, ry, rz, rw, dx, dy, dz, dw]`, lane `j` of each holding vertex `j`.
+/// An 8×8 transpose of eight vertices' blends (vertex `j` in `q[j]`): register `c` of the
+/// result holds float `c` of every vertex, lane `j` vertex `j`. A dual quaternion `[r | d]`
+/// becomes `[rx, ry, rz, rw, dx, dy, dz, dw]`; two LBS columns `[c0 | c1]` become
+/// `[c0x, c0y, c0z, c0w, c1x, c1y, c1z, c1w]`.
 #[inline(always)]
-unsafe fn transpose_dq8(q: &[__m256; 8]) -> [__m256; 8] {
+unsafe fn transpose8(q: &[__m256; 8]) -> [__m256; 8] {
     // Row j < 4: [r of vertex j | r of vertex j + 4], and the same for d.
     let mut r = [_mm256_setzero_ps(); 4];
     let mut d = [_mm256_setzero_ps(); 4];
@@ -330,10 +332,13 @@ trait Lanes: Copy {
     unsafe fn mul_sub(self, b: Self, c: Self) -> Self;
     unsafe fn div(self, b: Self) -> Self;
     unsafe fn max(self, b: Self) -> Self;
+    unsafe fn sqrt(self) -> Self;
+    /// `self` with its sign flipped in the lanes where `d`'s sign bit is set.
+    unsafe fn flip_sign(self, d: Self) -> Self;
 }
 
 macro_rules! impl_lanes {
-    ($t:ty, $set1:ident, $add:ident, $sub:ident, $mul:ident, $fmadd:ident, $fmsub:ident, $div:ident, $max:ident) => {
+    ($t:ty, $set1:ident, $add:ident, $sub:ident, $mul:ident, $fmadd:ident, $fmsub:ident, $div:ident, $max:ident, $sqrt:ident, $flip:ident) => {
         impl Lanes for $t {
             #[inline(always)]
             unsafe fn splat(x: f32) -> Self {
@@ -367,11 +372,29 @@ macro_rules! impl_lanes {
             unsafe fn max(self, b: Self) -> Self {
                 $max(self, b)
             }
+            #[inline(always)]
+            unsafe fn sqrt(self) -> Self {
+                $sqrt(self)
+            }
+            #[inline(always)]
+            unsafe fn flip_sign(self, d: Self) -> Self {
+                $flip(self, d)
+            }
         }
     };
 }
-impl_lanes!(__m256, _mm256_set1_ps, _mm256_add_ps, _mm256_sub_ps, _mm256_mul_ps, _mm256_fmadd_ps, _mm256_fmsub_ps, _mm256_div_ps, _mm256_max_ps);
-impl_lanes!(__m512, _mm512_set1_ps, _mm512_add_ps, _mm512_sub_ps, _mm512_mul_ps, _mm512_fmadd_ps, _mm512_fmsub_ps, _mm512_div_ps, _mm512_max_ps);
+#[inline(always)]
+unsafe fn flip_sign8(a: __m256, d: __m256) -> __m256 {
+    _mm256_xor_ps(a, _mm256_and_ps(d, _mm256_set1_ps(-0.0)))
+}
+/// As [`flip_sign8`], in integer operations (float `and`/`xor` on 512 bits need AVX-512DQ).
+#[inline(always)]
+unsafe fn flip_sign16(a: __m512, d: __m512) -> __m512 {
+    let sign = _mm512_and_si512(_mm512_castps_si512(d), _mm512_set1_epi32(i32::MIN));
+    _mm512_castsi512_ps(_mm512_xor_si512(_mm512_castps_si512(a), sign))
+}
+impl_lanes!(__m256, _mm256_set1_ps, _mm256_add_ps, _mm256_sub_ps, _mm256_mul_ps, _mm256_fmadd_ps, _mm256_fmsub_ps, _mm256_div_ps, _mm256_max_ps, _mm256_sqrt_ps, flip_sign8);
+impl_lanes!(__m512, _mm512_set1_ps, _mm512_add_ps, _mm512_sub_ps, _mm512_mul_ps, _mm512_fmadd_ps, _mm512_fmsub_ps, _mm512_div_ps, _mm512_max_ps, _mm512_sqrt_ps, flip_sign16);
 
 /// Three lane-wise vectors: the SoA form of 8 or 16 3-vectors.
 #[derive(Clone, Copy)]
@@ -644,11 +667,28 @@ unsafe fn lbs_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue,
             let p = V16::load(pos.as_ptr().add(v));
             c0.mul_add(p.x, c1.mul_add(p.y, c2.mul_add(p.z, t))).store(out_p.as_mut_ptr().add(v));
             if N {
-                cofactor_normals16(c0, c1, c2, V16::load(nrm.as_ptr().add(v))).store(out_n.as_mut_ptr().add(v));
+                cofactor_normals(c0, c1, c2, V16::load(nrm.as_ptr().add(v))).store(out_n.as_mut_ptr().add(v));
             }
             v += 16;
         }
-        // The rest (all of it without AVX-512) one at a time.
+        // With normals, eight at a time with AVX2: the blends transposed, the point transform and
+        // the cofactor normal in SoA form, as above. (One vertex per register, the normal's
+        // cross products and square root cost twice the rest; without normals, the transpose
+        // costs more than it saves.)
+        while N && v + 8 <= v1 {
+            let b = eight!(|l| blend_affine::<K, I>(pal, idx.add((v + l) * K), w.add((v + l - v0) * K)));
+            let c01 = transpose8(&b.map(|m| m.0));
+            let c23 = transpose8(&b.map(|m| m.1));
+            let (c0, c1) = (V8 { x: c01[0], y: c01[1], z: c01[2] }, V8 { x: c01[4], y: c01[5], z: c01[6] });
+            let (c2, t) = (V8 { x: c23[0], y: c23[1], z: c23[2] }, V8 { x: c23[4], y: c23[5], z: c23[6] });
+            let p = V8::load(pos.as_ptr().add(v));
+            c0.mul_add(p.x, c1.mul_add(p.y, c2.mul_add(p.z, t))).store(out_p.as_mut_ptr().add(v));
+            if N {
+                cofactor_normals(c0, c1, c2, V8::load(nrm.as_ptr().add(v))).store(out_n.as_mut_ptr().add(v));
+            }
+            v += 8;
+        }
+        // The rest one at a time.
         for v in v..v1 {
             let (a01, a23) = blend_affine::<K, I>(pal, idx.add(v * K), w.add((v - v0) * K));
             store_point(out_p.as_mut_ptr(), v, m, apply_affine(a01, a23, point(pos.as_ptr(), v, m)));
@@ -659,18 +699,15 @@ unsafe fn lbs_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue,
     }
 }
 
-/// [`cofactor_normal`] of sixteen matrices with columns `c0, c1, c2`, applied to the normals `n`.
+/// [`cofactor_normal`] of 8 or 16 matrices with columns `c0, c1, c2`, applied to the normals `n`.
 #[inline(always)]
-unsafe fn cofactor_normals16(c0: V16, c1: V16, c2: V16, n: V16) -> V16 {
+unsafe fn cofactor_normals<L: Lanes>(c0: V3<L>, c1: V3<L>, c2: V3<L>, n: V3<L>) -> V3<L> {
     let (a, b, c) = (c1.cross(c2), c2.cross(c0), c0.cross(c1));
     let det = c0.x.mul_add(a.x, c0.y.mul_add(a.y, c0.z.mul(a.z)));
     let r = a.mul_add(n.x, b.mul_add(n.y, c.scale(n.z)));
-    let len2 = r.x.mul_add(r.x, r.y.mul_add(r.y, r.z.mul(r.z))).max(__m512::splat(1e-30));
+    let len2 = r.x.mul_add(r.x, r.y.mul_add(r.y, r.z.mul(r.z))).max(L::splat(1e-30));
     // 1 / |r| with the sign of det (its sign bit, as `f32::copysign`).
-    let inv = _mm512_div_ps(_mm512_set1_ps(1.0), _mm512_sqrt_ps(len2));
-    let sign = _mm512_and_si512(_mm512_castps_si512(det), _mm512_set1_epi32(i32::MIN));
-    let s = _mm512_castsi512_ps(_mm512_xor_si512(_mm512_castps_si512(inv), sign));
-    r.scale(s)
+    r.scale(L::splat(1.0).div(len2.sqrt()).flip_sign(det))
 }
 
 /// The palette entries of one vertex's K joints.
@@ -807,7 +844,7 @@ unsafe fn dqs_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue,
         let mut v = v0;
         while v + 8 <= v1 {
             let q = eight!(|l| blend_dq::<K, I, TABLE>(pal, j, table, idx.add((v + l) * K), w.add((v + l - v0) * K)));
-            let [rx, ry, rz, rw, dx, dy, dz, dw] = transpose_dq8(&q);
+            let [rx, ry, rz, rw, dx, dy, dz, dw] = transpose8(&q);
             let s = two_over_norm2(rx, ry, rz, rw);
             let u = V8 { x: rx, y: ry, z: rz };
             // v' = p + s·(u × a + r_w a − d_w u), a = u × p + d_u (as in `apply_dq`).
