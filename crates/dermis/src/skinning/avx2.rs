@@ -876,11 +876,10 @@ unsafe fn dqs_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue,
 
 // ---- CoR ----
 
-/// One vertex's CoR blend from the packed palette (see [`cor`]): the hemisphere-aligned
-/// weighted sum of its rotations `q` (not normalised), and its centre of rotation `c` moved by
-/// the blended LBS matrix (lane 3 is not meaningful).
+/// One vertex's blend of its packed palette entries (see [`cor`]), hemisphere-aligned:
+/// `([c0 | c1], [c2 | c3])` of the blended LBS matrix, with the blended rotation (not
+/// normalised) in the columns' fourth lanes.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 unsafe fn blend_cor<const K: usize, I: JointIndex, const TABLE: bool>(
     packed: *const Affine16,
     quats: *const Q4,
@@ -888,8 +887,7 @@ unsafe fn blend_cor<const K: usize, I: JointIndex, const TABLE: bool>(
     table: &[u32],
     iv: *const I,
     wv: *const f32,
-    c: __m128,
-) -> (__m128, __m128) {
+) -> (__m256, __m256) {
     let e = cor_entries::<K, I, TABLE>(packed, quats, num_joints, table, iv);
     let (mut a01, mut a23) = (_mm256_setzero_ps(), _mm256_setzero_ps());
     for (i, &e) in e.iter().enumerate() {
@@ -897,6 +895,13 @@ unsafe fn blend_cor<const K: usize, I: JointIndex, const TABLE: bool>(
         a01 = _mm256_fmadd_ps(w, _mm256_load_ps(e), a01);
         a23 = _mm256_fmadd_ps(w, _mm256_load_ps(e.add(8)), a23);
     }
+    (a01, a23)
+}
+
+/// A [`blend_cor`] split into the rotation `q` and the centre of rotation `c` moved by the
+/// blended matrix (lane 3 is not meaningful).
+#[inline(always)]
+unsafe fn rotation_and_moved_centre((a01, a23): (__m256, __m256), c: __m128) -> (__m128, __m128) {
     // The rotation is in the columns' fourth lanes: [c0.w, c1.w, c2.w, c3.w].
     let ws = _mm256_shuffle_ps::<0xFF>(a01, a23);
     let q = _mm_blend_ps::<0b1010>(_mm256_castps256_ps128(ws), _mm256_extractf128_ps::<1>(ws));
@@ -1003,20 +1008,17 @@ unsafe fn cor_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue,
             v += 16;
         }
         while v + 8 <= v1 {
-            let blends = eight!(|l| blend_cor::<K, I, TABLE>(pp, qp, j, table, idx.add((v + l) * K), w.add((v + l - v0) * K), point(cp, v + l, m)));
-            let (q, moved) = (blends.map(|b| b.0), blends.map(|b| b.1));
-            // Lane l of each component register is vertex v + l.
-            let (mut qt, mut mt) = ([_mm256_setzero_ps(); 4], [_mm256_setzero_ps(); 4]);
-            for r in 0..4 {
-                qt[r] = _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(q[r]), q[r + 4]);
-                mt[r] = _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(moved[r]), moved[r + 4]);
-            }
-            transpose4x2(&mut qt);
-            transpose4x2(&mut mt);
-            let (u, qw) = (V8 { x: qt[0], y: qt[1], z: qt[2] }, qt[3]);
-            let s = two_over_norm2(qt[0], qt[1], qt[2], qt[3]);
-            let rel = V8::load(pos.as_ptr().add(v)).sub(V8::load(cp.add(v)));
-            rotate(u, qw, s, rel).add(V8 { x: mt[0], y: mt[1], z: mt[2] }).store(out_p.as_mut_ptr().add(v));
+            let b = eight!(|l| blend_cor::<K, I, TABLE>(pp, qp, j, table, idx.add((v + l) * K), w.add((v + l - v0) * K)));
+            // [c0x, c0y, c0z, qx, c1x, c1y, c1z, qy] and [c2x, c2y, c2z, qz, tx, ty, tz, qw],
+            // lane l of each register vertex v + l.
+            let (c01, c23) = (transpose8(&b.map(|m| m.0)), transpose8(&b.map(|m| m.1)));
+            let (c0, c1) = (V8 { x: c01[0], y: c01[1], z: c01[2] }, V8 { x: c01[4], y: c01[5], z: c01[6] });
+            let (c2, t) = (V8 { x: c23[0], y: c23[1], z: c23[2] }, V8 { x: c23[4], y: c23[5], z: c23[6] });
+            let (u, qw) = (V8 { x: c01[3], y: c01[7], z: c23[3] }, c23[7]);
+            let s = two_over_norm2(u.x, u.y, u.z, qw);
+            let c = V8::load(cp.add(v));
+            let moved = c0.mul_add(c.x, c1.mul_add(c.y, c2.mul_add(c.z, t)));
+            rotate(u, qw, s, V8::load(pos.as_ptr().add(v)).sub(c)).add(moved).store(out_p.as_mut_ptr().add(v));
             if N {
                 rotate(u, qw, s, V8::load(nrm.as_ptr().add(v))).store(out_n.as_mut_ptr().add(v));
             }
@@ -1024,7 +1026,7 @@ unsafe fn cor_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue,
         }
         for v in v..v1 {
             let c = point(cp, v, m);
-            let (q, moved) = blend_cor::<K, I, TABLE>(pp, qp, j, table, idx.add(v * K), w.add((v - v0) * K), c);
+            let (q, moved) = rotation_and_moved_centre(blend_cor::<K, I, TABLE>(pp, qp, j, table, idx.add(v * K), w.add((v - v0) * K)), c);
             let s = _mm_div_ps(_mm_set1_ps(2.0), _mm_max_ps(dot4(q, q), _mm_set1_ps(1e-30)));
             let (qw, q_yzx) = (_mm_permute_ps::<0xFF>(q), yzx(q));
             // Rotation of x by q/|q|: x + s·(u × (u × x) + q_w (u × x)).
