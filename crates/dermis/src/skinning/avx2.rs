@@ -13,16 +13,17 @@
 //! - the point is applied as `[c0 | c1]·[x x x x | y y y y] + [c2 | c3]·[z z z z | 1 1 1 1]`
 //!   and the two halves added: three vector operations instead of twelve scalar ones;
 //! - a dual quaternion (8 floats) is one 256-bit register; quaternions are 128-bit registers;
-//! - DQS and CoR, whose work is mostly after the blend, transpose eight blended vertices into
-//!   one register per component and finish them together (see "eight vertices at a time");
+//! - DQS, CoR and LBS with normals, whose work is mostly after the blend, transpose eight
+//!   blended vertices into one register per component and finish them together (see "eight
+//!   vertices at a time");
 //! - with AVX-512F, LBS and CoR blend each vertex's matrices in one 512-bit register (K
 //!   fused multiply-adds) and transpose sixteen blends in registers ([`transpose16`]), so the
 //!   point transform, the cofactor normal and CoR's rotation run over sixteen lanes;
 //! - the hemisphere test of DQS and CoR is one table load per influence
 //!   ([`aligned_offsets`]), and CoR's rotation rides in the spare lanes of its LBS matrix;
 //! - quantised weights are widened to f32 a block at a time ([`f32_weights`]), and joint
-//!   indices are read several per load ([`joint_indices`]), so the compact layouts cost no more
-//!   work per vertex than f32 and move fewer bytes;
+//!   indices are read several per load ([`joint_indices`]) in the transposed loops, so the
+//!   compact layouts cost little more work per vertex than f32 and move fewer bytes;
 //! - the 8 or 16 blends of a block are written out (`each_lane!`) so that they, and every
 //!   transpose stage after them, stay in registers;
 //! - points are read and written 16 bytes at a time where the next vertex's slot exists (the
@@ -247,11 +248,11 @@ fn lane_boundary<const K: usize>() {
 
 // ---- eight vertices at a time (structure of arrays) ----
 //
-// DQS and CoR do most of their work after the blend: normalise, two or four cross products.
-// Done one vertex per 128-bit register that is mostly shuffles; done for eight vertices at
-// once, with one register per component, it is plain multiply-adds. The blended values are
-// transposed into that form (in-lane shuffles only), and the points are read and written as
-// three registers of eight xyz triples.
+// DQS, CoR and LBS's cofactor normal do most of their work after the blend: normalise, two to
+// four cross products. Done one vertex per 128-bit register that is mostly shuffles; done for
+// eight vertices at once, with one register per component, it is plain multiply-adds. The
+// blended values are transposed into that form ([`transpose8`]), and the points are read and
+// written as three registers of eight xyz triples.
 
 /// Eight points `[x, y, z]` from `p[0..8]` (reads exactly 96 bytes) as `(x, y, z)`, lane `j`
 /// holding point `j`.
@@ -642,7 +643,8 @@ pub(crate) unsafe fn lbs_avx512<const K: usize, const N: bool, I: JointIndex, W:
 /// The LBS loop; `WIDE` runs sixteen vertices at a time in 512-bit registers (callers enable
 /// AVX-512F): each vertex's matrices blended in one register (K fused multiply-adds), the
 /// sixteen blends transposed ([`transpose16`]) so the point transform and the cofactor normal
-/// run over sixteen lanes.
+/// run over sixteen lanes. With AVX2, normals are done eight at a time the same way
+/// ([`transpose8`]), positions alone one vertex at a time.
 #[inline(always)]
 unsafe fn lbs_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue, const WIDE: bool>(
     palette: &[Affine16],
