@@ -22,8 +22,9 @@
 //! - the hemisphere test of DQS and CoR is one table load per influence
 //!   ([`aligned_offsets`]), and CoR's rotation rides in the spare lanes of its LBS matrix;
 //! - quantised weights are widened to f32 a block at a time ([`f32_weights`]), and joint
-//!   indices are read several per load ([`joint_indices`]) in the transposed loops, so the
-//!   compact layouts cost little more work per vertex than f32 and move fewer bytes;
+//!   indices are read several per load where that is faster ([`joint_indices`]: the AVX-512
+//!   loops, DQS and CoR), so the compact layouts cost little more work per vertex than f32 and
+//!   move fewer bytes;
 //! - the 8 or 16 blends of a block are written out (`each_lane!`) so that they, and every
 //!   transpose stage after them, stay in registers;
 //! - points are read and written 16 bytes at a time where the next vertex's slot exists (the
@@ -679,15 +680,11 @@ unsafe fn lbs_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue,
         // costs more than it saves.)
         while N && v + 8 <= v1 {
             let b = eight!(|l| blend_affine::<K, I>(pal, idx.add((v + l) * K), w.add((v + l - v0) * K)));
-            let c01 = transpose8(&b.map(|m| m.0));
-            let c23 = transpose8(&b.map(|m| m.1));
-            let (c0, c1) = (V8 { x: c01[0], y: c01[1], z: c01[2] }, V8 { x: c01[4], y: c01[5], z: c01[6] });
-            let (c2, t) = (V8 { x: c23[0], y: c23[1], z: c23[2] }, V8 { x: c23[4], y: c23[5], z: c23[6] });
+            let (c01, c23) = (transpose8(&b.map(|m| m.0)), transpose8(&b.map(|m| m.1)));
+            let [c0, c1, c2, t] = columns8(&c01, &c23);
             let p = V8::load(pos.as_ptr().add(v));
             c0.mul_add(p.x, c1.mul_add(p.y, c2.mul_add(p.z, t))).store(out_p.as_mut_ptr().add(v));
-            if N {
-                cofactor_normals(c0, c1, c2, V8::load(nrm.as_ptr().add(v))).store(out_n.as_mut_ptr().add(v));
-            }
+            cofactor_normals(c0, c1, c2, V8::load(nrm.as_ptr().add(v))).store(out_n.as_mut_ptr().add(v));
             v += 8;
         }
         // The rest one at a time.
@@ -699,6 +696,18 @@ unsafe fn lbs_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue,
             }
         }
     }
+}
+
+/// Columns 0..3 (rows 0..3) of eight matrices from their transposed halves: `c01` is
+/// [`transpose8`] of the `[c0 | c1]` registers, `c23` of the `[c2 | c3]` ones.
+#[inline(always)]
+fn columns8(c01: &[__m256; 8], c23: &[__m256; 8]) -> [V8; 4] {
+    [
+        V3 { x: c01[0], y: c01[1], z: c01[2] },
+        V3 { x: c01[4], y: c01[5], z: c01[6] },
+        V3 { x: c23[0], y: c23[1], z: c23[2] },
+        V3 { x: c23[4], y: c23[5], z: c23[6] },
+    ]
 }
 
 /// [`cofactor_normal`] of 8 or 16 matrices with columns `c0, c1, c2`, applied to the normals `n`.
@@ -1014,8 +1023,7 @@ unsafe fn cor_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue,
             // [c0x, c0y, c0z, qx, c1x, c1y, c1z, qy] and [c2x, c2y, c2z, qz, tx, ty, tz, qw],
             // lane l of each register vertex v + l.
             let (c01, c23) = (transpose8(&b.map(|m| m.0)), transpose8(&b.map(|m| m.1)));
-            let (c0, c1) = (V8 { x: c01[0], y: c01[1], z: c01[2] }, V8 { x: c01[4], y: c01[5], z: c01[6] });
-            let (c2, t) = (V8 { x: c23[0], y: c23[1], z: c23[2] }, V8 { x: c23[4], y: c23[5], z: c23[6] });
+            let [c0, c1, c2, t] = columns8(&c01, &c23);
             let (u, qw) = (V8 { x: c01[3], y: c01[7], z: c23[3] }, c23[7]);
             let s = two_over_norm2(u.x, u.y, u.z, qw);
             let c = V8::load(cp.add(v));
