@@ -119,7 +119,7 @@ fn achieved_fraction(_: &mut Criterion) {
     let pal = palette();
     let s = Skinner::new(&pos[..], None, (&w).into(), JOINTS, Method::Lbs, None).unwrap();
     let mut out = vec![[0.0f32; 3]; n];
-    let bpv = probe::bytes_per_vertex(24, false) as f64;
+    let bpv = probe::bytes_per_vertex(SkinWeights::from(&w).bytes_per_vertex(), false) as f64;
     for (t, pool) in pools() {
         let bw = pool.install(|| probe::measure(32 << 20, 5));
         let mut times: Vec<f64> = (0..15)

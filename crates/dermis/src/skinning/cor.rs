@@ -282,7 +282,7 @@ pub fn compute_centres(positions: &[[f32; 3]], faces: Option<&[[u32; 3]]>, weigh
     if weights.num_vertices() != positions.len() {
         return Err(Error::invalid("weights", format!("weights for {} vertices, but the mesh has {}", weights.num_vertices(), positions.len())));
     }
-    let indices: Vec<u16> = weights.indices.iter().map(|&j| j as u16).collect();
+    let indices = super::engine::u16_indices(weights);
     let view = WeightsView::F32(crate::skinning::layout::WeightTable { k: weights.k, indices: &indices, values: &weights.values });
     centres_of_rotation(positions, faces, &view, options)
 }

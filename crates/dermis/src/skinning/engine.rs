@@ -339,6 +339,12 @@ pub(crate) use with_k;
 /// The most joints a skinner takes: joint indices are u16 in every layout the kernels read.
 pub const MAX_JOINTS: usize = 1 << 16;
 
+/// The joint indices of `weights` as u16, as the kernels read them. Lossless for weights
+/// validated against at most [`MAX_JOINTS`] joints.
+pub(crate) fn u16_indices(weights: &Weights) -> Vec<u16> {
+    weights.indices.iter().map(|&j| j as u16).collect()
+}
+
 /// Tolerance on `|S − I|` below which DQS treats a transform as rigid (fast path).
 const DQS_RIGID_TOLERANCE: f64 = 1e-5;
 /// Tolerance on `|S − I|` above which SBS and CoR refuse a transform as non-rigid.
@@ -487,9 +493,8 @@ impl<'a> Skinner<'a> {
             SkinWeights::Standard(w) => w.validate(num_joints)?,
             SkinWeights::Compact(c) => c.dequantize().validate(num_joints)?,
         }
-        let indices16: Vec<u16> = match &weights {
-            // Lossless: validate() checked every index against num_joints ≤ MAX_JOINTS.
-            SkinWeights::Standard(w) => w.indices.iter().map(|&j| j as u16).collect(),
+        let indices16 = match &weights {
+            SkinWeights::Standard(w) => u16_indices(w),
             SkinWeights::Compact(_) => Vec::new(),
         };
         let view = weights.view(&indices16);
