@@ -394,7 +394,10 @@ fn vectorised_kernels_match_the_portable_ones() {
                             let (fp, fnr) = run(s);
                             let ctx = format!("{m:?} {layout} K={k} J={joints} normals={normals} {isa}");
                             assert!(fp.iter().chain(&fnr).all(|p| p.iter().all(|x| x.is_finite())), "{ctx}: a slot was not written");
-                            assert!(max_err(&fp, &pp) < 2e-5, "{ctx}: positions differ by {}", max_err(&fp, &pp));
+                            // SBS's least-squares centre of a random joint set whose rotations nearly agree
+                            // lies far from the mesh, and `R(v − c) + M c` rounds in proportion to |c|.
+                            let tol = if m == Method::Sbs { 1e-4 } else { 2e-5 };
+                            assert!(max_err(&fp, &pp) < tol, "{ctx}: positions differ by {}", max_err(&fp, &pp));
                             assert!(max_err(&fnr, &pn) < 2e-5, "{ctx}: normals differ by {}", max_err(&fnr, &pn));
                         }
                     }

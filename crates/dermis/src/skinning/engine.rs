@@ -699,7 +699,13 @@ impl<'a> Skinner<'a> {
                 fill_affine(transforms, &mut scratch.affine);
                 fill_quats(&scratch.splits, &mut scratch.quats);
                 sets.centres(transforms, &mut scratch.set_centres);
-                sbs::run(&inputs, sets, &scratch.quats, &scratch.affine, &scratch.set_centres, out_positions, out_normals);
+                // The vectorised kernel is CoR's, with each vertex's centre its set's.
+                if self.isa != Isa::Baseline {
+                    cor::fill_packed(&scratch.affine, &scratch.quats, &mut scratch.cor_packed);
+                }
+                hemisphere_offsets(&scratch.quats, |q| q.0, std::mem::size_of::<Affine16>(), self.per_vertex_dots(), self.isa, &mut scratch.offsets);
+                let palettes = sbs::Palettes { quats: &scratch.quats, affine: &scratch.affine, packed: &scratch.cor_packed, offsets: &scratch.offsets };
+                sbs::run(&inputs, sets, palettes, &scratch.set_centres, out_positions, out_normals);
             }
             Prepared::Cor(centres) => {
                 fill_affine(transforms, &mut scratch.affine);

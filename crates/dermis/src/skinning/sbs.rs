@@ -15,6 +15,10 @@
 //! settles the sets whose joints all rotate alike, where every centre gives the same result.
 //! The bone sets are found once per mesh; the centres once per frame, one small 3×3 solve per
 //! set (sets are few: hundreds, not vertices).
+//!
+//! Per vertex, this is CoR's formula with the set's centre for the vertex's own, so the
+//! hand-vectorised kernels are CoR's ([`super::avx2::cor`]), fed the set centres a block of
+//! vertices at a time.
 
 use std::collections::HashMap;
 
@@ -22,7 +26,7 @@ use glam::{DMat3, DVec3, Mat4};
 use rayon::prelude::*;
 
 use super::cor::{blend_rotation, rotate_about};
-use super::engine::{blend, dispatch, rotate, with_k, Affine16, Inputs, WeightsView, Q4};
+use super::engine::{blend, dispatch, rotate, with_k, Affine16, Inputs, Isa, WeightsView, Q4};
 use crate::skinning::layout::{JointIndex, WeightValue};
 
 /// The distinct influence sets of a mesh.
@@ -99,18 +103,79 @@ impl BoneSets {
     }
 }
 
-/// Skins all vertices about their set's centre.
+/// The frame's palettes: `quats` and `affine` `[J]` for the portable kernel; CoR's `packed`
+/// palette `[2J]` ([`super::cor::fill_packed`]) and hemisphere table `offsets`
+/// ([`super::engine::hemisphere_offsets`]) for the hand-vectorised one.
+#[derive(Clone, Copy)]
+pub(crate) struct Palettes<'a> {
+    pub quats: &'a [Q4],
+    pub affine: &'a [Affine16],
+    pub packed: &'a [Affine16],
+    pub offsets: &'a [u32],
+}
+
+/// Skins all vertices about their set's centre, `set_centres` `[sets]` ([`BoneSets::centres`]).
 pub(crate) fn run(
     inputs: &Inputs<'_>,
     sets: &BoneSets,
-    quats: &[Q4],
-    affine: &[Affine16],
+    palettes: Palettes<'_>,
     set_centres: &[[f32; 3]],
     out_positions: &mut [[f32; 3]],
     out_normals: Option<&mut [[f32; 3]]>,
 ) {
     let set_of_vertex = &sets.set_of_vertex[..];
-    dispatch!(inputs, out_positions, out_normals, kernel, (quats, affine, set_of_vertex, set_centres));
+    let Palettes { quats, affine, packed, offsets } = palettes;
+    match inputs.isa {
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 | Isa::Avx512 => {
+            dispatch!(inputs, out_positions, out_normals, kernel_simd, (packed, quats, offsets, set_of_vertex, set_centres, inputs.isa))
+        }
+        Isa::Baseline => {
+            let _ = (packed, offsets);
+            dispatch!(inputs, out_positions, out_normals, kernel, (quats, affine, set_of_vertex, set_centres))
+        }
+    }
+}
+
+/// Vertices whose centres [`kernel_simd`] gathers at a time (3 KiB, so they stay in L1; a
+/// multiple of 8, so CoR's eight-at-a-time loop leaves a tail only at the end of a chunk).
+const CENTRE_BLOCK: usize = 256;
+
+/// One chunk by CoR's hand-vectorised kernel: each block's set centres are gathered into a
+/// per-vertex array, which the kernel reads as its centres of rotation.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn kernel_simd<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
+    (packed, quats, offsets, set_of_vertex, set_centres, isa): (&[Affine16], &[Q4], &[u32], &[u32], &[[f32; 3]], Isa),
+    start: usize,
+    pos: &[[f32; 3]],
+    nrm: &[[f32; 3]],
+    idx: &[I],
+    val: &[W],
+    out_p: &mut [[f32; 3]],
+    out_n: &mut [[f32; 3]],
+) {
+    let sets = &set_of_vertex[start..start + pos.len()];
+    let mut centres = [[0.0f32; 3]; CENTRE_BLOCK];
+    for b0 in (0..pos.len()).step_by(CENTRE_BLOCK) {
+        let b1 = (b0 + CENTRE_BLOCK).min(pos.len());
+        for (c, s) in centres.iter_mut().zip(&sets[b0..b1]) {
+            // SAFETY: set ids are built with the centres table, one entry per set.
+            *c = unsafe { *set_centres.get_unchecked(*s as usize) };
+        }
+        let (nrm, out_n) = if N { (&nrm[b0..b1], &mut out_n[b0..b1]) } else { (&[][..], &mut [][..]) };
+        super::cor::kernel_simd::<K, N, I, W>(
+            (packed, quats, offsets, &centres[..b1 - b0], isa),
+            0,
+            &pos[b0..b1],
+            nrm,
+            &idx[b0 * K..b1 * K],
+            &val[b0 * K..b1 * K],
+            &mut out_p[b0..b1],
+            out_n,
+        );
+    }
 }
 
 #[inline(always)]
