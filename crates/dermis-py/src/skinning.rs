@@ -96,12 +96,13 @@ fn in_pool<R: Send>(pool: &Option<Arc<rayon::ThreadPool>>, f: impl FnOnce() -> R
     }
 }
 
-/// As [`in_pool`], for skinning frames: with one thread they run on the calling thread
-/// ([`dermis::skinning::on_this_thread`]), which saves the hand-off to the pool's worker and
-/// back on every call.
-fn in_pool_frames<R: Send>(pool: &Option<Arc<rayon::ThreadPool>>, f: impl FnOnce() -> R + Send) -> R {
+/// As [`in_pool`], for skinning `work` vertices (vertices × frames): with one thread, or less
+/// work than [`dermis::skinning::HANDOFF_VERTICES`], they run on the calling thread
+/// ([`dermis::skinning::on_this_thread`]), which saves the hand-off to the pool's workers and
+/// back, as costly there as the work itself.
+fn in_pool_frames<R: Send>(pool: &Option<Arc<rayon::ThreadPool>>, work: usize, f: impl FnOnce() -> R + Send) -> R {
     match pool {
-        Some(p) if p.current_num_threads() == 1 => dermis::skinning::on_this_thread(f),
+        Some(p) if p.current_num_threads() == 1 || work < dermis::skinning::HANDOFF_VERTICES => dermis::skinning::on_this_thread(f),
         _ => in_pool(pool, f),
     }
 }
@@ -239,7 +240,7 @@ fn skin<'py>(
     let with_normals = nrm.is_some();
     let (p, nr) = py.allow_threads(|| {
         let s = in_pool(&pool, || build_skinner(pos, nrm, w, joints, method, faces.as_deref(), cen))?;
-        in_pool_frames(&pool, || -> PyResult<(Vec<f32>, Option<Vec<f32>>)> {
+        in_pool_frames(&pool, frames * n, || -> PyResult<(Vec<f32>, Option<Vec<f32>>)> {
             let mut p = vec![0.0f32; frames * n * 3];
             let mut nr = with_normals.then(|| vec![0.0f32; frames * n * 3]);
             s.skin_batch(&mats, p.as_chunks_mut::<3>().0, nr.as_mut().map(|v| v.as_chunks_mut::<3>().0)).map_err(to_py_err)?;
@@ -336,7 +337,7 @@ impl PySkinner {
             let ps = pw.as_slice_mut().expect("C-contiguous checked");
             let ns = nw.as_mut().map(|a| a.as_slice_mut().expect("C-contiguous checked"));
             let skinner = &self.skinner;
-            py.allow_threads(|| in_pool_frames(&pool, || skinner.skin_batch(&mats, ps.as_chunks_mut::<3>().0, ns.map(|s| s.as_chunks_mut::<3>().0))))
+            py.allow_threads(|| in_pool_frames(&pool, frames * n, || skinner.skin_batch(&mats, ps.as_chunks_mut::<3>().0, ns.map(|s| s.as_chunks_mut::<3>().0))))
                 .map_err(to_py_err)?;
         }
         Ok(match on {
@@ -406,7 +407,7 @@ impl PySkinFrames {
         let (skinner, scratch, pool) = (&self.skinner, &mut self.scratch, &self.pool);
         let (p, nr) = py
             .allow_threads(|| {
-                in_pool_frames(pool, || -> dermis::Result<(Vec<f32>, Option<Vec<f32>>)> {
+                in_pool_frames(pool, n, || -> dermis::Result<(Vec<f32>, Option<Vec<f32>>)> {
                     skinner.validate_frame(f, palette)?;
                     let mut p = vec![0.0f32; n * 3];
                     let mut nr = skinner.has_normals().then(|| vec![0.0f32; n * 3]);

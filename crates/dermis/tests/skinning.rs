@@ -209,6 +209,10 @@ fn batch_stream_and_frame_agree() {
         let n = pos.len();
         let (mut bp, mut bn) = (vec![[0.0; 3]; frames * n], vec![[0.0; 3]; frames * n]);
         s.skin_batch(&transforms, &mut bp, Some(&mut bn)).unwrap();
+        // A mesh this small is skinned a frame per task; on two threads, the same result.
+        let (mut tp, mut tn) = (vec![[0.0; 3]; frames * n], vec![[0.0; 3]; frames * n]);
+        rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap().install(|| s.skin_batch(&transforms, &mut tp, Some(&mut tn)).unwrap());
+        assert!(tp == bp && tn == bn, "{m:?}: the batch differs on two threads");
         let mut seen = 0;
         s.skin_stream(transforms.chunks(7), |f, p, nr| {
             assert_eq!(p, &bp[f * n..(f + 1) * n]);
@@ -380,19 +384,20 @@ fn vectorised_kernels_match_the_portable_ones() {
                         let fast = Skinner::new(&pos[..], normals.then(|| Cow::Borrowed(&nrm[..])), sw.clone(), joints, m, None).unwrap();
                         let mut portable = fast.clone();
                         portable.force_baseline_simd();
-                        let run = |s: &Skinner| {
+                        let run = |s: &Skinner, palette: &[Mat4]| {
                             let mut op = vec![[f32::NAN; 3]; n];
                             let mut on = vec![[f32::NAN; 3]; if normals { n } else { 0 }];
-                            s.skin_frame(&palette, &mut Scratch::default(), &mut op, normals.then_some(&mut on[..])).unwrap();
+                            s.skin_frame(palette, &mut Scratch::default(), &mut op, normals.then_some(&mut on[..])).unwrap();
                             (op, on)
                         };
                         // Where AVX-512 was detected, its kernels and the AVX2 ones are both checked.
                         let mut avx2 = fast.clone();
                         avx2.force_avx2_simd();
-                        let (pp, pn) = run(&portable);
-                        for (isa, s) in [("best", &fast), ("avx2", &avx2)] {
-                            let (fp, fnr) = run(s);
-                            let ctx = format!("{m:?} {layout} K={k} J={joints} normals={normals} {isa}");
+                        let frames: &[(&str, &[Mat4])] = &[("rigid", &palette)];
+                        for ((isa, s), (frame, palette)) in [("best", &fast), ("avx2", &avx2)].into_iter().flat_map(|c| frames.iter().map(move |f| (c, *f))) {
+                            let (pp, pn) = run(&portable, palette);
+                            let (fp, fnr) = run(s, palette);
+                            let ctx = format!("{m:?} {layout} K={k} J={joints} normals={normals} {isa} {frame}");
                             assert!(fp.iter().chain(&fnr).all(|p| p.iter().all(|x| x.is_finite())), "{ctx}: a slot was not written");
                             // SBS's least-squares centre of a random joint set whose rotations nearly agree
                             // lies far from the mesh, and `R(v − c) + M c` rounds in proportion to |c|.
@@ -407,21 +412,26 @@ fn vectorised_kernels_match_the_portable_ones() {
     }
 }
 
-/// `on_this_thread` runs the same kernels over the same chunks as the pool, so the results are
-/// identical.
+/// `on_this_thread` runs the same kernels over the same chunks as a pool, so the results are
+/// identical, on a small mesh (chunks of an eighth of it) and a large one (4096 vertices).
 #[test]
 fn on_this_thread_matches_the_pool() {
-    let n = 3 * 4096 + 5;
-    let (pos, nrm, w) = random_mesh(n, 4, 9, 21);
-    let mut r = Rng(23);
-    let palette: Vec<Mat4> = (0..9).map(|_| r.rigid()).collect();
-    for m in Method::ALL {
-        let s = Skinner::new(&pos[..], Some(Cow::Borrowed(&nrm[..])), (&w).into(), 9, m, None).unwrap();
-        let run = || {
-            let (mut op, mut on) = (vec![[0.0; 3]; n], vec![[0.0; 3]; n]);
-            s.skin_frame(&palette, &mut Scratch::default(), &mut op, Some(&mut on)).unwrap();
-            (op, on)
-        };
-        assert_eq!(dermis::skinning::on_this_thread(run), run(), "{m:?}");
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    for n in [3 * 4096 + 5, 9 * 4096 + 13] {
+        let (pos, nrm, w) = random_mesh(n, 4, 9, 21);
+        let mut r = Rng(23);
+        let palette: Vec<Mat4> = (0..9).map(|_| r.rigid()).collect();
+        for m in Method::ALL {
+            let s = Skinner::new(&pos[..], Some(Cow::Borrowed(&nrm[..])), (&w).into(), 9, m, None).unwrap();
+            let run = || {
+                let (mut op, mut on) = (vec![[0.0; 3]; n], vec![[0.0; 3]; n]);
+                s.skin_frame(&palette, &mut Scratch::default(), &mut op, Some(&mut on)).unwrap();
+                (op, on)
+            };
+            let alone = dermis::skinning::on_this_thread(run);
+            assert!(alone == pool.install(run), "{m:?} n={n}: differs on two threads");
+            // Outside any pool, a frame under HANDOFF_VERTICES stays on this thread, and a larger one goes to the global pool.
+            assert!(alone == run(), "{m:?} n={n}: differs outside the pool");
+        }
     }
 }

@@ -179,7 +179,7 @@ pub(crate) enum Isa {
     #[cfg(target_arch = "x86_64")]
     Avx2,
     /// x86-64 with AVX-512F as well: LBS and CoR blend a whole 4×4 matrix per instruction and
-    /// finish sixteen vertices at a time (DQS and SBS run their AVX2 and portable kernels).
+    /// finish sixteen vertices at a time (SBS runs CoR's kernels; DQS its AVX2 one).
     #[cfg(target_arch = "x86_64")]
     Avx512,
     /// Whatever the build target guarantees (SSE2 on x86-64).
@@ -227,8 +227,20 @@ where
     f(extra, start, pos, nrm, idx, val, op, on)
 }
 
-/// Vertices per parallel task: big enough to amortise scheduling, small enough to balance.
+/// Vertices per parallel task on large meshes: big enough to amortise scheduling, small enough
+/// to balance.
 pub(crate) const CHUNK: usize = 4096;
+/// The fewest vertices per task on small meshes.
+const MIN_CHUNK: usize = 1024;
+
+/// Vertices per task for an `n`-vertex mesh: [`CHUNK`], or on meshes under eight of those,
+/// an eighth of the mesh (a multiple of 8, at least [`MIN_CHUNK`]), so that a small mesh still
+/// splits evenly over the threads (three 4096-vertex tasks on two threads leave one waiting on
+/// the other for a third of the frame). It depends on `n` alone, so every thread count
+/// skins the same chunks and gives the same result.
+pub(crate) fn chunk_len(n: usize) -> usize {
+    n.div_ceil(8).next_multiple_of(8).clamp(MIN_CHUNK, CHUNK)
+}
 
 /// Rest data and weights, validated, plus the inputs each kernel reads.
 pub(crate) struct Inputs<'s> {
@@ -243,11 +255,18 @@ thread_local! {
     static ON_THIS_THREAD: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 
+/// Work below which handing it to a thread pool costs more than it saves, in vertices
+/// skinned (vertices × frames). Waking a pool's sleeping worker and waiting for it takes tens
+/// of microseconds, as long as one thread takes to skin about 10,000 vertices, so a frame this
+/// small is no faster on two threads than on one, and can be slower. Frames under it, asked
+/// for from a thread outside any rayon pool, are skinned on that thread.
+pub const HANDOFF_VERTICES: usize = 16_384;
+
 /// Runs `f` with every skinning kernel called inside it on the calling thread, without rayon.
 ///
-/// For one-thread use: handing each frame to a pool's worker and waiting for it costs tens of
-/// microseconds, as much as skinning a 10k-vertex frame. Precomputations (centres of rotation)
-/// still run on the current rayon pool.
+/// For one-thread use, and for work under [`HANDOFF_VERTICES`]: handing each frame to a
+/// pool's worker and waiting for it costs tens of microseconds, as much as skinning a
+/// 10k-vertex frame. Precomputations (centres of rotation) still run on the current rayon pool.
 pub fn on_this_thread<R>(f: impl FnOnce() -> R) -> R {
     struct Restore(bool);
     impl Drop for Restore {
@@ -260,27 +279,30 @@ pub fn on_this_thread<R>(f: impl FnOnce() -> R) -> R {
 }
 
 /// Splits the outputs into chunks and runs `f(start, out_positions, out_normals)` on the
-/// current rayon pool (in order on the calling thread inside [`on_this_thread`]).
+/// current rayon pool (in order on the calling thread inside [`on_this_thread`], and for
+/// frames under [`HANDOFF_VERTICES`] asked for from outside any pool).
 /// `out_normals` is empty when normals are not skinned.
 pub(crate) fn par_vertices(
     out_positions: &mut [[f32; 3]],
     out_normals: Option<&mut [[f32; 3]]>,
     f: impl Fn(usize, &mut [[f32; 3]], &mut [[f32; 3]]) + Sync,
 ) {
-    if ON_THIS_THREAD.with(|c| c.get()) {
+    let chunk = chunk_len(out_positions.len());
+    let small = out_positions.len() < HANDOFF_VERTICES && rayon::current_thread_index().is_none();
+    if small || ON_THIS_THREAD.with(|c| c.get()) {
         match out_normals {
-            Some(on) => out_positions.chunks_mut(CHUNK).zip(on.chunks_mut(CHUNK)).enumerate().for_each(|(c, (op, on))| f(c * CHUNK, op, on)),
-            None => out_positions.chunks_mut(CHUNK).enumerate().for_each(|(c, op)| f(c * CHUNK, op, &mut [])),
+            Some(on) => out_positions.chunks_mut(chunk).zip(on.chunks_mut(chunk)).enumerate().for_each(|(c, (op, on))| f(c * chunk, op, on)),
+            None => out_positions.chunks_mut(chunk).enumerate().for_each(|(c, op)| f(c * chunk, op, &mut [])),
         }
         return;
     }
     match out_normals {
         Some(on) => out_positions
-            .par_chunks_mut(CHUNK)
-            .zip(on.par_chunks_mut(CHUNK))
+            .par_chunks_mut(chunk)
+            .zip(on.par_chunks_mut(chunk))
             .enumerate()
-            .for_each(|(c, (op, on))| f(c * CHUNK, op, on)),
-        None => out_positions.par_chunks_mut(CHUNK).enumerate().for_each(|(c, op)| f(c * CHUNK, op, &mut [])),
+            .for_each(|(c, (op, on))| f(c * chunk, op, on)),
+        None => out_positions.par_chunks_mut(chunk).enumerate().for_each(|(c, op)| f(c * chunk, op, &mut [])),
     }
 }
 
@@ -621,7 +643,9 @@ impl<'a> Skinner<'a> {
     }
 
     /// Skins `F` frames at once: `transforms [F·J]` (frame-major) → `out_positions [F·n]`
-    /// (and `out_normals [F·n]`). Every frame is validated before anything is written.
+    /// (and `out_normals [F·n]`). Every frame is validated before anything is written. Meshes
+    /// under [`HANDOFF_VERTICES`] are skinned a frame per task, in parallel; larger ones a frame
+    /// at a time, each split over the threads.
     pub fn skin_batch(&self, transforms: &[Mat4], out_positions: &mut [[f32; 3]], mut out_normals: Option<&mut [[f32; 3]]>) -> Result<()> {
         let j = self.num_joints;
         if transforms.len() % j != 0 {
@@ -633,6 +657,22 @@ impl<'a> Skinner<'a> {
             self.validate_frame(f, palette)?;
         }
         let n = self.num_vertices();
+        // Frames too small to split over threads (see `HANDOFF_VERTICES`) are spread instead:
+        // one task per frame, each skinned whole on its thread. The chunks within a frame are
+        // the same either way, and so is the result.
+        if n > 0 && n < HANDOFF_VERTICES && frames > 1 && !ON_THIS_THREAD.with(|c| c.get()) {
+            let palettes = transforms.par_chunks_exact(j);
+            let run = |scratch: &mut Scratch, palette: &[Mat4], op: &mut [[f32; 3]], on: Option<&mut [[f32; 3]]>| {
+                on_this_thread(|| self.run_frame(palette, scratch, op, on))
+            };
+            match out_normals {
+                Some(on) => palettes
+                    .zip(out_positions.par_chunks_mut(n).zip(on.par_chunks_mut(n)))
+                    .for_each_init(Scratch::default, |scratch, (palette, (op, on))| run(scratch, palette, op, Some(on))),
+                None => palettes.zip(out_positions.par_chunks_mut(n)).for_each_init(Scratch::default, |scratch, (palette, op)| run(scratch, palette, op, None)),
+            }
+            return Ok(());
+        }
         let mut scratch = Scratch::default();
         for (f, palette) in transforms.chunks_exact(j).enumerate() {
             let op = &mut out_positions[f * n..(f + 1) * n];
@@ -829,4 +869,20 @@ pub(crate) fn apply_affine(m: &[f32; 16], p: [f32; 3]) -> [f32; 3] {
         m[1] * p[0] + m[5] * p[1] + m[9] * p[2] + m[13],
         m[2] * p[0] + m[6] * p[1] + m[10] * p[2] + m[14],
     ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chunks_split_small_meshes_evenly() {
+        for n in [1, 7, 1000, 5000, 10_000, 12_293, 30_000, 32_768, 100_000, 1_000_000] {
+            let c = chunk_len(n);
+            assert!(c % 8 == 0 && (MIN_CHUNK..=CHUNK).contains(&c), "n={n}: {c}");
+            assert!(n.div_ceil(c) <= 8 || c == CHUNK, "n={n}: {} chunks of {c}", n.div_ceil(c));
+        }
+        assert_eq!(chunk_len(10_000), 1256);
+        assert_eq!(chunk_len(1_000_000), CHUNK);
+    }
 }

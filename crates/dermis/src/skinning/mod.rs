@@ -15,5 +15,5 @@ pub mod lbs;
 pub mod probe;
 pub mod sbs;
 
-pub use engine::{on_this_thread, skinning_transforms, transforms_to_f32, Method, Scratch, SkinWeights, Skinner, MAX_JOINTS};
+pub use engine::{on_this_thread, skinning_transforms, transforms_to_f32, Method, Scratch, SkinWeights, Skinner, HANDOFF_VERTICES, MAX_JOINTS};
 pub use layout::{CompactWeights, Precision};
