@@ -372,6 +372,16 @@ fn vectorised_kernels_match_the_portable_ones() {
         let mut r = Rng(seed);
         // Rotations up to 3 rad, so vertices blend joints in opposite hemispheres.
         let palette: Vec<Mat4> = (0..joints).map(|_| r.rigid()).collect();
+        // Every third joint also scales (non-uniformly, about a rotated frame, so with shear):
+        // DQS's stretch kernels.
+        let stretched: Vec<Mat4> = palette
+            .iter()
+            .enumerate()
+            .map(|(j, m)| {
+                let q = Mat4::from_quat(Quat::from_mat4(&r.rigid()));
+                if j % 3 == 0 { *m * q.transpose() * Mat4::from_scale(Vec3::new(1.3, 0.8, 1.1)) * q } else { *m }
+            })
+            .collect();
         for k in [1usize, 3, 4, 8] {
             let (pos, nrm, w) = random_mesh(n, k, joints, seed + k as u64);
             let mut layouts: Vec<(&str, SkinWeights)> = vec![("f32", (&w).into()), ("u16", SkinWeights::Compact(Cow::Owned(CompactWeights::quantize(&w, Precision::U16).unwrap())))];
@@ -393,7 +403,7 @@ fn vectorised_kernels_match_the_portable_ones() {
                         // Where AVX-512 was detected, its kernels and the AVX2 ones are both checked.
                         let mut avx2 = fast.clone();
                         avx2.force_avx2_simd();
-                        let frames: &[(&str, &[Mat4])] = &[("rigid", &palette)];
+                        let frames: &[(&str, &[Mat4])] = if m == Method::Dqs { &[("rigid", &palette), ("stretched", &stretched)] } else { &[("rigid", &palette)] };
                         for ((isa, s), (frame, palette)) in [("best", &fast), ("avx2", &avx2)].into_iter().flat_map(|c| frames.iter().map(move |f| (c, *f))) {
                             let (pp, pn) = run(&portable, palette);
                             let (fp, fnr) = run(s, palette);

@@ -1,6 +1,7 @@
-//! Hand-vectorised AVX2 + FMA (and AVX-512F) kernels for LBS, DQS (rigid frames) and CoR (x86-64 only, chosen
-//! at run time by [`super::engine::Isa`]; every other case runs the portable kernels, which these
-//! must match to float rounding — the tests compare them on every method and layout).
+//! Hand-vectorised AVX2 + FMA (and AVX-512F) kernels for LBS, DQS (rigid frames) and CoR, which SBS
+//! runs too (x86-64 only, chosen at run time by [`super::engine::Isa`]; every other case runs the
+//! portable kernels, which these must match to float rounding — the tests compare them on every
+//! method and layout).
 //!
 //! # Why by hand
 //! The portable kernels blend palette entries lane by lane and leave the rest to the compiler,
@@ -39,7 +40,7 @@
 use std::any::TypeId;
 use std::arch::x86_64::*;
 
-use super::engine::{Affine16, Dq8, Q4};
+use super::engine::{Affine16, Dq8, Stretch12, Q4};
 use crate::skinning::layout::{JointIndex, WeightValue};
 
 // ---- small building blocks ----
@@ -878,6 +879,120 @@ unsafe fn dqs_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue,
             if N {
                 // The rotation alone: p + s·(u × (u × p) + r_w (u × p)).
                 let n = point(nrm.as_ptr(), v, m);
+                let a = cross_yzx(r, u_yzx, n);
+                store_point(out_n.as_mut_ptr(), v, m, _mm_fmadd_ps(s, _mm_fmadd_ps(rw, a, cross_yzx(r, u_yzx, a)), n));
+            }
+        }
+    }
+}
+
+// ---- DQS with scale or shear ----
+
+/// DQS over one chunk where some joint scales or shears (the "preserve volume" split of
+/// [`super::dqs`]): `v' = DQ(S̄ v)`, `n' = R(r̂) · normalize(cof(S̄) n)`, with `S̄ = Σ wᵢ Sᵢ`
+/// from `stretch` `[J]` and the dual quaternions from `palette` `[2J]`, hemisphere-aligned as in
+/// [`dqs`]. Eight vertices at a time (the blended stretches transposed like the dual
+/// quaternions, so `S̄ v` and the cofactor normal run in SoA form), the last `m mod 8` one by one.
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+pub(crate) unsafe fn dqs_stretch<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
+    palette: &[Dq8],
+    table: &[u32],
+    stretch: &[Stretch12],
+    pos: &[[f32; 3]],
+    nrm: &[[f32; 3]],
+    idx: &[I],
+    val: &[W],
+    out_p: &mut [[f32; 3]],
+    out_n: &mut [[f32; 3]],
+) {
+    if table.is_empty() {
+        dqs_stretch_body::<K, N, I, W, false>(palette, table, stretch, pos, nrm, idx, val, out_p, out_n)
+    } else {
+        dqs_stretch_body::<K, N, I, W, true>(palette, table, stretch, pos, nrm, idx, val, out_p, out_n)
+    }
+}
+
+/// One vertex's blended stretch `S̄` (column-major, 12 lanes of which 9 are used): lanes 0..8
+/// and 8..12.
+#[inline(always)]
+unsafe fn blend_stretch<const K: usize, I: JointIndex>(st: *const Stretch12, idx: *const I, w: *const f32) -> (__m256, __m128) {
+    let (mut lo, mut hi) = (_mm256_setzero_ps(), _mm_setzero_ps());
+    for i in 0..K {
+        let s = st.add((*idx.add(i)).index()) as *const f32;
+        let wi = splat(w.add(i));
+        lo = _mm256_fmadd_ps(wi, _mm256_loadu_ps(s), lo);
+        hi = _mm_fmadd_ps(_mm256_castps256_ps128(wi), _mm_load_ps(s.add(8)), hi);
+    }
+    (lo, hi)
+}
+
+/// Lane 0 of each of eight registers, in one.
+#[inline(always)]
+unsafe fn first_lanes8(h: &[__m128; 8]) -> __m256 {
+    let four = |a, b, c, d| _mm_movelh_ps(_mm_unpacklo_ps(a, b), _mm_unpacklo_ps(c, d));
+    _mm256_set_m128(four(h[4], h[5], h[6], h[7]), four(h[0], h[1], h[2], h[3]))
+}
+
+/// The DQS-with-stretch loop; `TABLE` as in [`dqs_body`].
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn dqs_stretch_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue, const TABLE: bool>(
+    palette: &[Dq8],
+    table: &[u32],
+    stretch: &[Stretch12],
+    pos: &[[f32; 3]],
+    nrm: &[[f32; 3]],
+    idx: &[I],
+    val: &[W],
+    out_p: &mut [[f32; 3]],
+    out_n: &mut [[f32; 3]],
+) {
+    let m = pos.len();
+    let j = palette.len() / 2;
+    let (pal, st, idx, val) = (palette.as_ptr(), stretch.as_ptr(), idx.as_ptr(), val.as_ptr());
+    let mut buf: WeightBuf = [0.0; WEIGHT_BLOCK * 8];
+    for v0 in (0..m).step_by(WEIGHT_BLOCK) {
+        let v1 = (v0 + WEIGHT_BLOCK).min(m);
+        let w = f32_weights::<W, false>(val.add(v0 * K), (v1 - v0) * K, &mut buf);
+        let mut v = v0;
+        while v + 8 <= v1 {
+            let q = eight!(|l| blend_dq::<K, I, TABLE>(pal, j, table, idx.add((v + l) * K), w.add((v + l - v0) * K)));
+            let sb = eight!(|l| blend_stretch::<K, I>(st, idx.add((v + l) * K), w.add((v + l - v0) * K)));
+            let [rx, ry, rz, rw, dx, dy, dz, dw] = transpose8(&q);
+            let [s0, s1, s2, s3, s4, s5, s6, s7] = transpose8(&sb.map(|s| s.0));
+            let s8 = first_lanes8(&sb.map(|s| s.1));
+            let (c0, c1, c2) = (V8 { x: s0, y: s1, z: s2 }, V8 { x: s3, y: s4, z: s5 }, V8 { x: s6, y: s7, z: s8 });
+            let s = two_over_norm2(rx, ry, rz, rw);
+            let u = V8 { x: rx, y: ry, z: rz };
+            let p = V8::load(pos.as_ptr().add(v));
+            let p = c0.mul_add(p.x, c1.mul_add(p.y, c2.scale(p.z)));
+            // The rigid part on the stretched point, as in `dqs_body`.
+            let a = u.cross(p).add(V8 { x: dx, y: dy, z: dz });
+            u.cross(a).add(a.mul_sub(rw, u, dw)).mul_add(s, p).store(out_p.as_mut_ptr().add(v));
+            if N {
+                rotate(u, rw, s, cofactor_normals(c0, c1, c2, V8::load(nrm.as_ptr().add(v)))).store(out_n.as_mut_ptr().add(v));
+            }
+            v += 8;
+        }
+        for v in v..v1 {
+            let acc = blend_dq::<K, I, TABLE>(pal, j, table, idx.add(v * K), w.add((v - v0) * K));
+            let (lo, hi) = blend_stretch::<K, I>(st, idx.add(v * K), w.add((v - v0) * K));
+            // The columns of S̄ (lane 3 unused) as `[c0 | c1]`, `[c2 | 0]`: a matrix with no
+            // translation for `apply_affine` and `cofactor_normal`.
+            let (c0, upper) = (_mm256_castps256_ps128(lo), _mm256_extractf128_ps::<1>(lo));
+            let c1 = _mm_castsi128_ps(_mm_alignr_epi8::<12>(_mm_castps_si128(upper), _mm_castps_si128(c0)));
+            let c2 = _mm_shuffle_ps::<0b00_00_11_10>(upper, hi);
+            let (a01, a23) = (_mm256_set_m128(c1, c0), _mm256_set_m128(_mm_setzero_ps(), c2));
+            let p = apply_affine(a01, a23, point(pos.as_ptr(), v, m));
+            let (r, d) = (_mm256_castps256_ps128(acc), _mm256_extractf128_ps::<1>(acc));
+            let ws = _mm256_permute_ps::<0xFF>(acc);
+            let (rw, dw) = (_mm256_castps256_ps128(ws), _mm256_extractf128_ps::<1>(ws));
+            let s = _mm_div_ps(_mm_set1_ps(2.0), _mm_max_ps(dot4(r, r), _mm_set1_ps(1e-30)));
+            let u_yzx = yzx(r);
+            store_point(out_p.as_mut_ptr(), v, m, apply_dq(u_yzx, r, rw, dw, d, s, p));
+            if N {
+                let n = cofactor_normal(a01, a23, point(nrm.as_ptr(), v, m));
                 let a = cross_yzx(r, u_yzx, n);
                 store_point(out_n.as_mut_ptr(), v, m, _mm_fmadd_ps(s, _mm_fmadd_ps(rw, a, cross_yzx(r, u_yzx, a)), n));
             }

@@ -67,9 +67,42 @@ fn kernel_rigid_avx2<const K: usize, const N: bool, I: JointIndex, W: WeightValu
     unsafe { super::avx2::dqs::<K, N, I, W>(dq, offsets, pos, nrm, idx, val, out_p, out_n) }
 }
 
-/// Frames where some joint scales or shears.
-pub(crate) fn run_stretch(inputs: &Inputs<'_>, dq: &[Dq8], stretch: &[Stretch12], out_positions: &mut [[f32; 3]], out_normals: Option<&mut [[f32; 3]]>) {
-    dispatch!(inputs, out_positions, out_normals, kernel_stretch, (dq, stretch));
+/// Frames where some joint scales or shears; `dq` and `offsets` as in [`run_rigid`], and
+/// `stretch` `[J]`.
+pub(crate) fn run_stretch(
+    inputs: &Inputs<'_>,
+    dq: &[Dq8],
+    offsets: &[u32],
+    stretch: &[Stretch12],
+    out_positions: &mut [[f32; 3]],
+    out_normals: Option<&mut [[f32; 3]]>,
+) {
+    match inputs.isa {
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 | Isa::Avx512 => dispatch!(inputs, out_positions, out_normals, kernel_stretch_avx2, (dq, offsets, stretch)),
+        Isa::Baseline => {
+            let _ = offsets;
+            dispatch!(inputs, out_positions, out_normals, kernel_stretch, (dq, stretch))
+        }
+    }
+}
+
+/// One chunk by the hand-vectorised kernel ([`super::avx2::dqs_stretch`]).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn kernel_stretch_avx2<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
+    (dq, offsets, stretch): (&[Dq8], &[u32], &[Stretch12]),
+    _start: usize,
+    pos: &[[f32; 3]],
+    nrm: &[[f32; 3]],
+    idx: &[I],
+    val: &[W],
+    out_p: &mut [[f32; 3]],
+    out_n: &mut [[f32; 3]],
+) {
+    // SAFETY: dispatched only for `Isa::Avx2`/`Avx512` (detected at run time); indices validated < J.
+    unsafe { super::avx2::dqs_stretch::<K, N, I, W>(dq, offsets, stretch, pos, nrm, idx, val, out_p, out_n) }
 }
 
 /// The hemisphere-aligned, weighted sum of the vertex's dual quaternions.

@@ -179,7 +179,8 @@ pub(crate) enum Isa {
     #[cfg(target_arch = "x86_64")]
     Avx2,
     /// x86-64 with AVX-512F as well: LBS and CoR blend a whole 4×4 matrix per instruction and
-    /// finish sixteen vertices at a time (SBS runs CoR's kernels; DQS its AVX2 one).
+    /// finish sixteen vertices at a time (SBS runs CoR's kernels; DQS its AVX2 one, and the
+    /// portable one for frames with scale).
     #[cfg(target_arch = "x86_64")]
     Avx512,
     /// Whatever the build target guarantees (SSE2 on x86-64).
@@ -723,16 +724,16 @@ impl<'a> Skinner<'a> {
             Prepared::Dqs => {
                 let rigid = scratch.splits.iter().all(|s| s.is_rigid(DQS_RIGID_TOLERANCE));
                 dqs::fill_palette(&scratch.splits, &mut scratch.dq, if rigid { None } else { Some(&mut scratch.stretch) });
+                if self.isa != Isa::Baseline {
+                    let first = scratch.dq.len();
+                    scratch.dq.extend_from_within(..);
+                    scratch.dq[first..].iter_mut().for_each(|d| d.0 = d.0.map(|x| -x));
+                }
+                hemisphere_offsets(&scratch.dq[..self.num_joints], |d| [d.0[0], d.0[1], d.0[2], d.0[3]], std::mem::size_of::<Dq8>(), self.per_vertex_dots(), self.isa, &mut scratch.offsets);
                 if rigid {
-                    if self.isa != Isa::Baseline {
-                        let first = scratch.dq.len();
-                        scratch.dq.extend_from_within(..);
-                        scratch.dq[first..].iter_mut().for_each(|d| d.0 = d.0.map(|x| -x));
-                    }
-                    hemisphere_offsets(&scratch.dq[..self.num_joints], |d| [d.0[0], d.0[1], d.0[2], d.0[3]], std::mem::size_of::<Dq8>(), self.per_vertex_dots(), self.isa, &mut scratch.offsets);
                     dqs::run_rigid(&inputs, &scratch.dq, &scratch.offsets, out_positions, out_normals);
                 } else {
-                    dqs::run_stretch(&inputs, &scratch.dq, &scratch.stretch, out_positions, out_normals);
+                    dqs::run_stretch(&inputs, &scratch.dq, &scratch.offsets, &scratch.stretch, out_positions, out_normals);
                 }
             }
             Prepared::Sbs(sets) => {
