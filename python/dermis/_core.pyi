@@ -237,7 +237,9 @@ def skin(
 
     Returns ``[F, n, 3]`` (or ``[n, 3]``) float32 positions, or ``(positions, normals)`` when
     ``normals`` ``[n, 3]`` is given. ``faces`` ``[m, 3]`` feeds the CoR precomputation;
-    ``centres`` ``[n, 3]`` gives precomputed centres of rotation.
+    ``centres`` ``[n, 3]`` gives precomputed centres of rotation. ``threads`` caps the
+    threads used (default: all); work under 16,384 vertices × frames runs on the calling
+    thread, where handing it to a pool would cost as much as the work.
     """
 
 class SkinFrames(Iterator[Skinned]):
@@ -279,7 +281,11 @@ class Skinner:
         out_normals: npt.NDArray[np.float32] | None = None,
         threads: int | None = None,
     ) -> Skinned:
-        """``[F, J, 4, 4]`` → ``[F, n, 3]`` float32, written into ``out`` when given."""
+        """``[F, J, 4, 4]`` → ``[F, n, 3]`` float32, written into ``out`` when given.
+
+        ``threads`` as in ``skin``: small work stays on the calling thread, and a batch of
+        small frames is spread over the threads a frame at a time.
+        """
     def centres(self) -> npt.NDArray[np.float32] | None:
         """``[n, 3]`` centres of rotation (method ``"cor"``)."""
     @property

@@ -203,7 +203,8 @@ fn build_skinner<'a>(
 /// normals : array_like, optional
 ///     ``[n, 3]`` unit rest normals; when given, normals are skinned too.
 /// threads : int, optional
-///     Worker threads (default: all cores).
+///     Worker threads (default: all cores). Work under 16,384 vertices × frames runs on
+///     the calling thread, where handing it to a pool would cost as much as the work.
 /// faces : array_like, optional
 ///     ``[m, 3]`` triangles, used by ``"cor"`` to compute the centres of rotation.
 /// centres : array_like, optional

@@ -17,7 +17,7 @@
 //! set (sets are few: hundreds, not vertices).
 //!
 //! Per vertex, this is CoR's formula with the set's centre for the vertex's own, so the
-//! hand-vectorised kernels are CoR's ([`super::avx2::cor`]), fed the set centres a block of
+//! hand-vectorised kernels are CoR's (`avx2::cor`), fed the set centres a block of
 //! vertices at a time.
 
 use std::collections::HashMap;
