@@ -2,10 +2,11 @@
 #   make test   build everything (release) and run every test: cargo test + pytest
 #   make demo   install and run the main job on the built-in character and clip
 #   make bench  criterion benchmarks and the `dermis bench` comparisons
+#   make lint   clippy (warnings are errors) and the API docs
 PYTHON ?= python3
 CARGO ?= cargo
 
-.PHONY: install js-deps test test-rust test-python demo bench doc
+.PHONY: install js-deps test test-rust test-python demo bench doc lint
 
 install:
 	$(PYTHON) -m pip install --quiet '.[test]'
@@ -24,6 +25,9 @@ test: test-rust test-python
 
 doc:
 	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --no-deps -p dermis
+
+lint: doc
+	$(CARGO) clippy --workspace --all-targets --release -- -D warnings
 
 bench: install
 	$(PYTHON) -m pip install --quiet '.[bench]'

@@ -234,7 +234,7 @@ fn skin<'py>(
     let cen = centres.as_ref().map(|a| points(a, "centres")).transpose()?;
     let w = skin_weights(weights)?;
     let (frames, mats, batched) = parse_transforms(&transforms)?;
-    let joints = if frames == 0 { 0 } else { mats.len() / frames };
+    let joints = mats.len().checked_div(frames).unwrap_or(0);
     let faces = faces_arg(faces)?;
     let pool = pool(threads)?;
     let n = pos.len();
@@ -454,7 +454,7 @@ fn skin_frames<'py>(
     if !batched {
         return Err(PyValueError::new_err("transforms: skin_frames expects [F, J, 4, 4] (use skin for a single [J, 4, 4] frame)"));
     }
-    let joints = if frames == 0 { 1 } else { mats.len() / frames };
+    let joints = mats.len().checked_div(frames).unwrap_or(1);
     let faces = faces_arg(faces)?;
     let pool = pool(threads)?;
     let skinner = py.allow_threads(|| in_pool(&pool, || build_skinner(Cow::Owned(pos), nrm, w, joints.max(1), method, faces.as_deref(), cen)))?;

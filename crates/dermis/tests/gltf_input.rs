@@ -22,7 +22,7 @@ fn fixture(enc: Enc, interpolation: &str) -> (Value, Vec<u8>) {
     let mut bin: Vec<u8> = Vec::new();
     let mut views = Vec::new();
     let mut push = |bytes: Vec<u8>| {
-        while bin.len() % 4 != 0 {
+        while !bin.len().is_multiple_of(4) {
             bin.push(0);
         }
         views.push(json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": bytes.len()}));
@@ -248,7 +248,7 @@ fn several_primitives_merge_into_one_mesh() {
 /// `index_type`) and f32 `values`, each in a buffer view of its own appended to `bin`.
 fn add_sparse(root: &mut Value, bin: &mut Vec<u8>, acc: usize, index_type: u32, indices: &[u32], values: &[f32]) {
     let mut push = |bytes: Vec<u8>| {
-        while bin.len() % 4 != 0 {
+        while !bin.len().is_multiple_of(4) {
             bin.push(0);
         }
         let views = root["bufferViews"].as_array_mut().unwrap();

@@ -157,7 +157,7 @@ fn amc_errors_name_file_line_and_bone() {
     let amc = std::fs::read_to_string(common::data_file("mocap/asf-amc/zombie.amc")).unwrap();
     let mut lines: Vec<&str> = amc.lines().collect();
     let target = lines.iter().rposition(|l| l.starts_with("lfemur ")).unwrap();
-    let short: String = lines[target].rsplitn(2, ' ').nth(1).unwrap().to_string();
+    let short: String = lines[target].rsplit_once(' ').unwrap().0.to_string();
     lines[target] = &short;
     let bad = lines.join("\n");
     let e = parse_amc(bad.as_bytes(), "zombie.amc", asf, &AcclaimOptions::default()).unwrap_err().to_string();

@@ -243,7 +243,7 @@ fn sphere_lands_where_the_camera_looks_and_the_floor_shows_below() {
     let mut options = RenderOptions { width: 160, height: 120, ..RenderOptions::default() };
     let img = render_image(&positions, &faces, &colors, &camera, &options).unwrap();
     if let Ok(path) = std::env::var("DERMIS_DUMP_PPM") {
-        let mut ppm = format!("P6 160 120 255\n").into_bytes();
+        let mut ppm = "P6 160 120 255\n".to_string().into_bytes();
         ppm.extend_from_slice(&img);
         std::fs::write(path, ppm).unwrap();
     }

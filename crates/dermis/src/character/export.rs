@@ -82,7 +82,7 @@ pub fn write_ply(path: impl AsRef<Path>, vertices: &[Vec3], faces: &[[u32; 3]]) 
 /// `frames` is `[F·n]` frame-major (`frames[f * n + v]`), `n = num_points`.
 pub fn write_mdd(path: impl AsRef<Path>, frames: &[Vec3], num_points: usize, fps: f64) -> Result<()> {
     let path = path.as_ref();
-    if num_points == 0 || frames.len() % num_points != 0 {
+    if num_points == 0 || !frames.len().is_multiple_of(num_points) {
         return Err(Error::invalid("mdd.frames", format!("{} points do not form frames of {num_points} points", frames.len())));
     }
     if !(fps.is_finite() && fps > 0.0) {

@@ -641,7 +641,7 @@ fn read_primitive(ctx: &Ctx, mesh: &gltf::Mesh, prim: &gltf::Primitive, num_join
         }
         None => (0..n as u32).collect(),
     };
-    if indices.len() % 3 != 0 {
+    if !indices.len().is_multiple_of(3) {
         return Err(ctx.err(format!("{what}: {} indices do not form triangles", indices.len())));
     }
     let faces = indices.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();

@@ -45,7 +45,7 @@ struct Bin {
 impl Bin {
     /// Appends `bytes` as a new buffer view (4-byte aligned) and an accessor over it.
     fn accessor(&mut self, bytes: &[u8], component: u32, ty: &str, count: usize, target: Option<u32>, minmax: Option<(Vec<f32>, Vec<f32>)>) -> usize {
-        while self.data.len() % 4 != 0 {
+        while !self.data.len().is_multiple_of(4) {
             self.data.push(0);
         }
         let mut view = json!({"buffer": 0, "byteOffset": self.data.len(), "byteLength": bytes.len()});
@@ -309,7 +309,7 @@ fn skeletal_animation(bin: &mut Bin, m: &Motion, character: &Character, rest: &[
 /// `f / fps` (LINEAR in between). Meant for short clips: refused above [`MAX_MORPH_BYTES`].
 pub fn write_glb_morph(path: impl AsRef<Path>, mesh: &Mesh, frames: &[Vec3], fps: f64) -> Result<()> {
     let n = mesh.positions.len();
-    if n == 0 || frames.len() % n != 0 || frames.is_empty() {
+    if n == 0 || !frames.len().is_multiple_of(n) || frames.is_empty() {
         return Err(Error::invalid("frames", format!("{} positions do not form frames of {n} vertices", frames.len())));
     }
     if !(fps.is_finite() && fps > 0.0) {
@@ -357,7 +357,7 @@ pub fn write_glb_morph(path: impl AsRef<Path>, mesh: &Mesh, frames: &[Vec3], fps
 
 /// Adds the buffer and the views/accessors to the JSON and writes the GLB container.
 fn finish(path: &Path, mut root: Value, mut bin: Bin) -> Result<()> {
-    while bin.data.len() % 4 != 0 {
+    while !bin.data.len().is_multiple_of(4) {
         bin.data.push(0);
     }
     root["buffers"] = json!([{"byteLength": bin.data.len()}]);

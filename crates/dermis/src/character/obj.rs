@@ -34,7 +34,7 @@ pub fn read_obj(path: impl AsRef<Path>) -> Result<ObjMesh> {
 
 /// Reads OBJ text from memory; `file` names it in errors.
 pub fn read_obj_bytes(bytes: &[u8], file: &str) -> Result<ObjMesh> {
-    let opts = tobj::LoadOptions { triangulate: true, single_index: false, ignore_points: true, ignore_lines: true, ..Default::default() };
+    let opts = tobj::LoadOptions { triangulate: true, single_index: false, ignore_points: true, ignore_lines: true };
     let mut reader = std::io::BufReader::new(bytes);
     let (models, _) = tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed))
         .map_err(|e| explain_tobj_error(bytes, file, e))?;

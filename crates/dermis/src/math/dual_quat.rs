@@ -148,8 +148,8 @@ macro_rules! dual_quat {
                 let (mut r, mut d) = (zero, zero);
                 for (q, w) in items {
                     let s = if q.real.dot(pivot.real) < 0.0 { -*w } else { *w };
-                    r = r + q.real * s;
-                    d = d + q.dual * s;
+                    r += q.real * s;
+                    d += q.dual * s;
                 }
                 if r.length_squared() == 0.0 {
                     return Self::IDENTITY;

@@ -295,7 +295,7 @@ fn validate_and_prepare(
     if nj == 0 {
         return Err(Error::invalid("skeleton", "no joints"));
     }
-    if posed_world.len() % nj != 0 {
+    if !posed_world.len().is_multiple_of(nj) {
         return Err(Error::invalid("posed_world", format!("{} transforms do not form [F, {nj}] frames", posed_world.len())));
     }
     let frames = posed_world.len() / nj;

@@ -380,7 +380,7 @@ pub fn parse_asf(data: &[u8], file: &str) -> Result<Asf> {
                     let rest = if limits_continuation { l } else { crate::motion::scan::trim(&l[k.len()..]) };
                     let inner: Vec<u8> = rest.iter().map(|&c| if c == b'(' || c == b')' { b' ' } else { c }).collect();
                     let vals: Vec<&[u8]> = tokens(&inner).collect();
-                    if vals.len() % 2 != 0 {
+                    if !vals.len().is_multiple_of(2) {
                         return Err(err(n, format!("expected limits as '(min max)' pairs, found '{}'", show(rest))));
                     }
                     for pair in vals.chunks(2) {

@@ -359,7 +359,7 @@ pub fn parse_bvh(data: &[u8], file: &str) -> Result<Bvh> {
     }
     // Every value takes at least two bytes (a digit and a separator), which bounds how many
     // frames the rest of the file can hold: never reserve more than that.
-    let room = if per_frame == 0 { 0 } else { (cur.remaining() / 2 + 1) / per_frame };
+    let room = (cur.remaining() / 2 + 1).checked_div(per_frame).unwrap_or(0);
     let mut local = Vec::with_capacity(frames.min(room).saturating_mul(joints));
 
     let skeleton = Skeleton::new(names, parents, offsets.iter().map(|&o| DMat4::from_translation(o)).collect())?;

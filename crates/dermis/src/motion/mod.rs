@@ -49,7 +49,7 @@ impl Motion {
             return Err(Error::invalid("motion.fps", format!("{fps} is not a positive frame rate")));
         }
         let j = skeleton.len();
-        if j == 0 || local.len() % j != 0 {
+        if j == 0 || !local.len().is_multiple_of(j) {
             return Err(Error::invalid("motion.local", format!("{} transforms is not a whole number of frames of {j} joints", local.len())));
         }
         if let Some(i) = local.iter().position(|m| !m.is_finite()) {

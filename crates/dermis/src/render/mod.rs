@@ -282,7 +282,7 @@ pub fn render_frames(
     out: &mut [u8],
 ) -> Result<()> {
     options.validate()?;
-    if frames == 0 || positions.len() % frames != 0 {
+    if frames == 0 || !positions.len().is_multiple_of(frames) {
         return Err(Error::invalid("render", format!("{} vertices do not split into {frames} frames", positions.len())));
     }
     let n = positions.len() / frames;

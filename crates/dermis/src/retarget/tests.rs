@@ -121,7 +121,7 @@ fn t_pose_motion_on_an_a_pose_character_follows_bone_directions() {
     let s = &mut c.skeleton;
     for (name, angle) in [("lhumerus", -45f64), ("rhumerus", 45.0)] {
         let j = s.index_of(name).unwrap();
-        s.rest_local[j] = s.rest_local[j] * DMat4::from_rotation_z(angle.to_radians());
+        s.rest_local[j] *= DMat4::from_rotation_z(angle.to_radians());
     }
     let knee = s.index_of("ltibia").unwrap();
     s.rest_local[knee].w_axis.y *= 1.2;
@@ -215,7 +215,7 @@ fn bad_maps_and_motions_are_named() {
     let e = retarget(&src, &bad, &identity_map(&c.skeleton)).unwrap_err().to_string();
     assert!(e.contains("inverse_bind"), "{e}");
     let mut scaled = c.clone();
-    scaled.skeleton.rest_local[4] = scaled.skeleton.rest_local[4] * DMat4::from_scale(DVec3::splat(2.0));
+    scaled.skeleton.rest_local[4] *= DMat4::from_scale(DVec3::splat(2.0));
     let e = retarget(&src, &scaled, &identity_map(&c.skeleton)).unwrap_err().to_string();
     assert!(e.contains("rigid"), "{e}");
 }

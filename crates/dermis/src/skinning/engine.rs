@@ -649,7 +649,7 @@ impl<'a> Skinner<'a> {
     /// at a time, each split over the threads.
     pub fn skin_batch(&self, transforms: &[Mat4], out_positions: &mut [[f32; 3]], mut out_normals: Option<&mut [[f32; 3]]>) -> Result<()> {
         let j = self.num_joints;
-        if transforms.len() % j != 0 {
+        if !transforms.len().is_multiple_of(j) {
             return Err(Error::invalid("transforms", format!("{} matrices do not form [F, {j}] frames", transforms.len())));
         }
         let frames = transforms.len() / j;
@@ -810,7 +810,7 @@ pub fn transforms_to_f32(transforms: &[DMat4]) -> Vec<Mat4> {
 /// [`Error::Invalid`] when `world` is not a whole number of `[J]` frames.
 pub fn skinning_transforms(world: &[DMat4], inverse_bind: &[DMat4]) -> Result<Vec<Mat4>> {
     let j = inverse_bind.len();
-    if j == 0 || world.len() % j != 0 {
+    if j == 0 || !world.len().is_multiple_of(j) {
         return Err(Error::invalid("world", format!("{} world transforms do not form frames of {j} joints", world.len())));
     }
     Ok(world.iter().enumerate().map(|(i, w)| (*w * inverse_bind[i % j]).as_mat4()).collect())
@@ -880,7 +880,7 @@ mod tests {
     fn chunks_split_small_meshes_evenly() {
         for n in [1, 7, 1000, 5000, 10_000, 12_293, 30_000, 32_768, 100_000, 1_000_000] {
             let c = chunk_len(n);
-            assert!(c % 8 == 0 && (MIN_CHUNK..=CHUNK).contains(&c), "n={n}: {c}");
+            assert!(c.is_multiple_of(8) && (MIN_CHUNK..=CHUNK).contains(&c), "n={n}: {c}");
             assert!(n.div_ceil(c) <= 8 || c == CHUNK, "n={n}: {} chunks of {c}", n.div_ceil(c));
         }
         assert_eq!(chunk_len(10_000), 1256);

@@ -71,11 +71,7 @@ impl Weights {
 
     /// Number of vertices.
     pub fn num_vertices(&self) -> usize {
-        if self.k == 0 {
-            0
-        } else {
-            self.values.len() / self.k
-        }
+        self.values.len().checked_div(self.k).unwrap_or(0)
     }
 
     /// Checks the contract documented on the type.
@@ -83,7 +79,7 @@ impl Weights {
         if self.k == 0 || self.k > MAX_INFLUENCES {
             return Err(Error::invalid("weights", format!("k = {} influences per vertex; dermis supports 1 to {MAX_INFLUENCES}", self.k)));
         }
-        if self.indices.len() != self.values.len() || self.values.len() % self.k != 0 {
+        if self.indices.len() != self.values.len() || !self.values.len().is_multiple_of(self.k) {
             return Err(Error::invalid(
                 "weights",
                 format!("{} indices and {} values do not form [n, {}] arrays", self.indices.len(), self.values.len(), self.k),
