@@ -176,7 +176,6 @@ fn weight_metrics_arrays<'py>(
 /// ``weights_file``). Returns ``(name, vertices [n,3] f32, faces [m,3] int32, skeleton,
 /// joint_positions [J,3] f32 (bind pose), weights or None)``.
 #[pyfunction]
-#[allow(clippy::type_complexity)]
 fn load_character_arrays<'py>(
     py: Python<'py>,
     path: std::path::PathBuf,

@@ -193,7 +193,6 @@ unsafe fn aligned_offsets<const K: usize, I: JointIndex, const TABLE: bool>(
     let mut off = [0usize; K];
     off[0] = joints[0] * entry_bytes;
     // Indexed loops, so that they are unrolled.
-    #[allow(clippy::needless_range_loop)]
     if TABLE {
         let row = table.as_ptr().add(joints[0] * num_joints);
         for i in 1..K {
@@ -764,7 +763,6 @@ unsafe fn joint_indices<const K: usize, I: JointIndex>(idx: *const I) -> [usize;
 unsafe fn blend16<const K: usize>(e: [*const f32; K], w: *const f32) -> __m512 {
     let mut a = _mm512_mul_ps(_mm512_set1_ps(*w), _mm512_load_ps(e[0]));
     // Indexed, so that the loop is unrolled: an iterator over `e` kept the pointers on the stack.
-    #[allow(clippy::needless_range_loop)]
     for i in 1..K {
         a = _mm512_fmadd_ps(_mm512_set1_ps(*w.add(i)), _mm512_load_ps(e[i]), a);
     }

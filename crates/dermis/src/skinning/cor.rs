@@ -332,7 +332,7 @@ pub(crate) fn fill_packed(affine: &[Affine16], quats: &[Q4], out: &mut Vec<Affin
 /// [`super::avx2::cor`].
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn kernel_simd<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     (packed, quats, offsets, centres, isa): (&[Affine16], &[Q4], &[u32], &[[f32; 3]], Isa),
     start: usize,

@@ -90,7 +90,7 @@ pub(crate) fn run_stretch(
 /// One chunk by the hand-vectorised kernel ([`super::avx2::dqs_stretch`]).
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+#[allow(clippy::too_many_arguments)]
 fn kernel_stretch_avx2<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     (dq, offsets, stretch): (&[Dq8], &[u32], &[Stretch12]),
     _start: usize,

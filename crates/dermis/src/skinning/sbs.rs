@@ -145,7 +145,7 @@ const CENTRE_BLOCK: usize = 256;
 /// per-vertex array, which the kernel reads as its centres of rotation.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+#[allow(clippy::too_many_arguments)]
 fn kernel_simd<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     (packed, quats, offsets, set_of_vertex, set_centres, isa): (&[Affine16], &[Q4], &[u32], &[u32], &[[f32; 3]], Isa),
     start: usize,
