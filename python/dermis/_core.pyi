@@ -292,6 +292,12 @@ class Skinner:
     def num_vertices(self) -> int: ...
     @property
     def method(self) -> str: ...
+    @property
+    def weight_bytes_per_vertex(self) -> float:
+        """Bytes of weight data the kernels read per vertex and frame (mean over the mesh)."""
+    @property
+    def register_table_vertices(self) -> int:
+        """Vertices LBS skins by its register-table kernel (positions only, AVX-512 hosts)."""
 
 def cor_centres(
     vertices: npt.ArrayLike,

@@ -141,6 +141,26 @@ def test_compact_weights_and_centres(mesh):
     assert dermis.skin(v, weights, t, method="cor", faces=faces).shape == v.shape
 
 
+def test_makehuman_lbs_matches_numpy_on_every_kernel(data_dir):
+    """Positions-only LBS (the register-table kernel on AVX-512 hosts) and LBS with normals
+    (the general kernel) both match numpy on the MakeHuman base mesh (163 joints, K = 8)."""
+    mh = data_dir / "characters/makehuman"
+    c = dermis.load_character(mh / "base.obj", skeleton=mh / "default.mhskel", weights=mh / "default_weights.mhw")
+    v, w = c.vertices, c.weights
+    t = rigid(np.random.default_rng(3), 163)
+    ref = ref_lbs(v, np.asarray(w.indices), np.asarray(w.values), t)
+    positions_only = dermis.Skinner(v, w, 163, "lbs")
+    with_normals = dermis.Skinner(v, w, 163, "lbs", normals=c.normals)
+    np.testing.assert_allclose(positions_only.skin(t[None])[0], ref, atol=1e-5)
+    np.testing.assert_allclose(with_normals.skin(t[None])[0][0], ref, atol=1e-5)
+    # Blocks cover all but chunk tails where the kernel runs, nothing elsewhere; the weight
+    # bytes follow: 8 bytes of slots + 32 of f32 values in blocks, 48 (u16 + f32) outside.
+    covered = positions_only.register_table_vertices
+    assert with_normals.register_table_vertices == 0
+    assert covered == 0 or covered > 0.97 * len(v)
+    assert positions_only.weight_bytes_per_vertex == pytest.approx((40 * covered + 48 * (len(v) - covered)) / len(v))
+
+
 def test_bad_input_raises_value_error_naming_the_element(mesh):
     v, nr, idx, w, weights, rng = mesh
     t = rigid(rng, J)

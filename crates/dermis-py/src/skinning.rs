@@ -364,6 +364,21 @@ impl PySkinner {
         self.skinner.method().name()
     }
 
+    /// Bytes of weight data the kernels read per vertex and frame (mean over the mesh): the
+    /// layout's, except where LBS (positions only, AVX-512) runs its register-table kernel,
+    /// which reads a byte of slot per influence (padded to 4) and the layout's values.
+    #[getter]
+    fn weight_bytes_per_vertex(&self) -> f64 {
+        self.skinner.weight_bytes_per_vertex()
+    }
+
+    /// Vertices LBS skins by its register-table kernel (positions only, AVX-512 hosts; 0
+    /// elsewhere): those in 16-vertex groups whose block of joints fits 32 table slots.
+    #[getter]
+    fn register_table_vertices(&self) -> usize {
+        self.skinner.register_table_vertices()
+    }
+
     fn __repr__(&self) -> String {
         format!("<dermis.Skinner: {} vertices, {} joints, {}>", self.skinner.num_vertices(), self.skinner.num_joints(), self.skinner.method().name())
     }

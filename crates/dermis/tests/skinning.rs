@@ -8,6 +8,8 @@ use dermis::skinning::{CompactWeights, Method, Precision, Scratch, SkinWeights, 
 use dermis::weights::Weights;
 use glam::{Mat4, Quat, Vec3};
 
+mod common;
+
 /// A small deterministic generator (xorshift), uniform in [-1, 1).
 struct Rng(u64);
 impl Rng {
@@ -431,17 +433,65 @@ fn on_this_thread_matches_the_pool() {
         let (pos, nrm, w) = random_mesh(n, 4, 9, 21);
         let mut r = Rng(23);
         let palette: Vec<Mat4> = (0..9).map(|_| r.rigid()).collect();
-        for m in Method::ALL {
-            let s = Skinner::new(&pos[..], Some(Cow::Borrowed(&nrm[..])), (&w).into(), 9, m, None).unwrap();
+        // Without normals, LBS on AVX-512 hosts runs its register-table kernel.
+        for (m, normals) in Method::ALL.into_iter().map(|m| (m, true)).chain([(Method::Lbs, false)]) {
+            let s = Skinner::new(&pos[..], normals.then(|| Cow::Borrowed(&nrm[..])), (&w).into(), 9, m, None).unwrap();
             let run = || {
                 let (mut op, mut on) = (vec![[0.0; 3]; n], vec![[0.0; 3]; n]);
-                s.skin_frame(&palette, &mut Scratch::default(), &mut op, Some(&mut on)).unwrap();
+                s.skin_frame(&palette, &mut Scratch::default(), &mut op, normals.then_some(&mut on[..])).unwrap();
                 (op, on)
             };
             let alone = dermis::skinning::on_this_thread(run);
-            assert!(alone == pool.install(run), "{m:?} n={n}: differs on two threads");
+            assert!(alone == pool.install(run), "{m:?} n={n} normals={normals}: differs on two threads");
             // Outside any pool, a frame under HANDOFF_VERTICES stays on this thread, and a larger one goes to the global pool.
-            assert!(alone == run(), "{m:?} n={n}: differs outside the pool");
+            assert!(alone == run(), "{m:?} n={n} normals={normals}: differs outside the pool");
+        }
+    }
+}
+
+/// True where the skinner picks its AVX-512 kernels.
+fn avx512_kernels() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::env::var_os("DERMIS_BASELINE_SIMD").is_none() && is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
+/// LBS positions on AVX-512 hosts go through register tables: 16-vertex groups whose block of
+/// joints fits 32 slots. On the MakeHuman base mesh (163 joints, K = 8) they cover nearly
+/// every vertex, read fewer weight bytes, and agree with the AVX2 and portable kernels.
+#[test]
+fn register_tables_cover_makehuman_and_agree_with_the_general_kernels() {
+    let c = dermis::character::load_makehuman(
+        common::data_file("characters/makehuman/base.obj"),
+        common::data_file("characters/makehuman/default.mhskel"),
+        common::data_file("characters/makehuman/default_weights.mhw"),
+    )
+    .unwrap();
+    let pos: Vec<[f32; 3]> = c.mesh.positions.iter().map(|p| p.to_array()).collect();
+    let (w, j) = (c.weights.as_ref().unwrap(), c.skeleton.len());
+    let n = pos.len();
+    let mut r = Rng(41);
+    let palette: Vec<Mat4> = (0..j).map(|_| r.rigid()).collect();
+    let u8w = CompactWeights::quantize(w, Precision::U8).unwrap();
+    for (layout, sw, bytes) in [("f32", SkinWeights::from(w), (40.0, 48.0)), ("u8", SkinWeights::from(&u8w), (16.0, 16.0))] {
+        let fast = Skinner::new(&pos[..], None, sw, j, Method::Lbs, None).unwrap();
+        let covered = fast.register_table_vertices();
+        if avx512_kernels() {
+            assert!(covered as f64 > 0.97 * n as f64, "{layout}: {covered} of {n} vertices in register blocks");
+        } else {
+            assert_eq!(covered, 0, "{layout}: no register blocks without AVX-512");
+        }
+        // Register blocks read 8 bytes of slots and the layout's values; the rest the layout.
+        let mixed = (covered as f64 * bytes.0 + (n - covered) as f64 * bytes.1) / n as f64;
+        assert!((fast.weight_bytes_per_vertex() - mixed).abs() < 1e-9, "{layout}: {} bytes per vertex, expected {mixed}", fast.weight_bytes_per_vertex());
+        let (mut avx2, mut portable) = (fast.clone(), fast.clone());
+        avx2.force_avx2_simd();
+        portable.force_baseline_simd();
+        let want = skin_with(&portable, &palette);
+        for (isa, s) in [("best", &fast), ("avx2", &avx2)] {
+            let got = skin_with(s, &palette);
+            assert!(max_err(&got, &want) < 2e-5, "{layout} {isa}: positions differ by {}", max_err(&got, &want));
         }
     }
 }

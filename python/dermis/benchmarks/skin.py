@@ -14,10 +14,13 @@ when the machine's speed drifts. Next to it, in the same run:
 - a STREAM-style memory-bandwidth probe (copy, triad) at each thread count.
 
 Byte accounting (per vertex, per frame): rest position read (12) + skinned position written
-(12) + weights (K·6 for f32 weights, whose indices the skinner reads as u16; K·4 for
-u16/u16; K·2 for u8/u8) + 24 with normals. The palette is cache-resident and not counted. At
-K = 4, positions only, that is 48 bytes on the standard layout (ozz's figure), 40 on u16, 32
-on u8. The numpy and libigl baselines are charged 24 + 8·K (int32 indices, f32 weights).
+(12) + the weight bytes the skinner's kernels read (``Skinner.weight_bytes_per_vertex``: K·6
+for f32 weights, whose indices the skinner reads as u16; K·4 for u16/u16; K·2 for u8/u8;
+LBS's register-table kernel on AVX-512 hosts reads a byte of slot per influence, padded to 4,
+instead of the layout's indices) + 24 with normals. The palette is cache-resident and not
+counted. At K = 4, positions only, that is 48 bytes on the standard layout (ozz's figure),
+40 on u16, 32 on u8; 44, 36 and 32 under the register-table kernel. The numpy and libigl
+baselines are charged 24 + 8·K (int32 indices, f32 weights).
 
 The mesh is synthetic: a tube along x driven by a chain of ``J`` bones, each vertex weighted
 by its K nearest bones with a smooth fall-off; transforms are random rigid motions.
@@ -64,7 +67,7 @@ class Row:
     normals: bool
     seconds: float
     mverts_per_s: float
-    bytes_per_vertex: int
+    bytes_per_vertex: float
     gb_per_s: float
     fastest_mverts_per_s: float = float("nan")
 
@@ -262,7 +265,7 @@ def run(args: argparse.Namespace) -> int:
                         for t in threads:
                             key = (method, layout, with_normals, t)
                             cells[key] = lambda s=skinner, o=out, on=out_n, t=t: s.skin(T, out=o, out_normals=on, threads=t)
-                            meta[key] = 24 + {"f32": 6, "u16": 4, "u8": 2}[layout] * k + (24 if with_normals else 0)
+                            meta[key] = 24 + skinner.weight_bytes_per_vertex + (24 if with_normals else 0)
             # One thread count at a time: switching pools between calls would leave the idle
             # pool's workers spinning on the cores the timed one needs.
             timed = {}

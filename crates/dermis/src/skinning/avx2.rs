@@ -41,6 +41,7 @@ use std::any::TypeId;
 use std::arch::x86_64::*;
 
 use super::engine::{Affine16, Dq8, Stretch12, Q4};
+use super::groups::{GROUP, SLOTS};
 use crate::skinning::layout::{JointIndex, WeightValue};
 
 // ---- small building blocks ----
@@ -695,6 +696,73 @@ unsafe fn lbs_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue,
                 store_point(out_n.as_mut_ptr(), v, m, cofactor_normal(a01, a23, point(nrm.as_ptr(), v, m)));
             }
         }
+    }
+}
+
+/// Sixteen weights at `w` as f32 (u8/u16 unorm → f32 as [`WeightValue::weight`] does).
+#[inline(always)]
+unsafe fn weights16<W: WeightValue>(w: *const W) -> __m512 {
+    let id = TypeId::of::<W>();
+    if id == TypeId::of::<f32>() {
+        _mm512_loadu_ps(w as *const f32)
+    } else if id == TypeId::of::<u16>() {
+        _mm512_mul_ps(_mm512_cvtepi32_ps(_mm512_cvtepu16_epi32(_mm256_loadu_si256(w as *const __m256i))), _mm512_set1_ps(1.0 / 65535.0))
+    } else {
+        _mm512_mul_ps(_mm512_cvtepi32_ps(_mm512_cvtepu8_epi32(_mm_loadu_si128(w as *const __m128i))), _mm512_set1_ps(1.0 / 255.0))
+    }
+}
+
+/// LBS positions over one register block ([`super::groups`]): `pos`/`out` its `[16·g]`
+/// vertices, `slots`/`values` its groups' repacked data, `offsets` its slots' palette offsets.
+///
+/// The block's tables hold, for matrix entry (row r, column c), that entry of each slot's
+/// matrix (32 lanes in two registers). Per group, influence `i` of the sixteen vertices takes
+/// its entry by one two-table permute with the slots as the index, times its weights; the
+/// twelve blended entries then give the output rows `x, y, z` with no transpose.
+#[target_feature(enable = "avx512f,avx2,fma")]
+pub(crate) unsafe fn lbs_register_block<const K: usize, W: WeightValue>(
+    palette: &[Affine16],
+    offsets: &[i32; SLOTS],
+    slots: *const u32,
+    values: *const W,
+    pos: &[[f32; 3]],
+    out: &mut [[f32; 3]],
+) {
+    let base = palette.as_ptr() as *const f32;
+    let (lo, hi) = (_mm512_loadu_si512(offsets.as_ptr() as *const _), _mm512_loadu_si512(offsets.as_ptr().add(16) as *const _));
+    // Column-major palette entries: (row r, column c) is float 4c + r of a joint's 16.
+    let mut table = [[_mm512_setzero_ps(); 2]; 12];
+    for r in 0..3 {
+        for c in 0..4 {
+            let e = base.add(4 * c + r);
+            table[4 * r + c] = [_mm512_i32gather_ps::<4>(lo, e), _mm512_i32gather_ps::<4>(hi, e)];
+        }
+    }
+    let words = K.div_ceil(4);
+    for g in 0..pos.len() / GROUP {
+        let (s, w) = (slots.add(g * words * GROUP), values.add(g * K * GROUP));
+        let mut wv = [_mm512_setzero_ps(); K];
+        let mut sv = [_mm512_setzero_si512(); K];
+        for i in 0..K {
+            wv[i] = weights16::<W>(w.add(i * GROUP));
+            // Slot i of each vertex is byte i % 4 of its word i / 4; the permute reads the low
+            // five bits of each lane.
+            let word = _mm512_loadu_si512(s.add(i / 4 * GROUP) as *const _);
+            sv[i] = _mm512_srlv_epi32(word, _mm512_set1_epi32(8 * (i % 4) as i32));
+        }
+        let p = V16::load(pos.as_ptr().add(g * GROUP));
+        let mut o = [_mm512_setzero_ps(); 3];
+        for (r, o) in o.iter_mut().enumerate() {
+            let mut acc = [_mm512_setzero_ps(); 4];
+            for i in 0..K {
+                for (c, acc) in acc.iter_mut().enumerate() {
+                    let [a, b] = table[4 * r + c];
+                    *acc = _mm512_fmadd_ps(wv[i], _mm512_permutex2var_ps(a, sv[i], b), *acc);
+                }
+            }
+            *o = _mm512_fmadd_ps(acc[0], p.x, _mm512_fmadd_ps(acc[1], p.y, _mm512_fmadd_ps(acc[2], p.z, acc[3])));
+        }
+        V3 { x: o[0], y: o[1], z: o[2] }.store(out.as_mut_ptr().add(g * GROUP));
     }
 }
 

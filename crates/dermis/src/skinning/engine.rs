@@ -23,6 +23,7 @@ use crate::math::rigid::{split_rigid, RigidSplit};
 use crate::skinning::layout::{CompactWeights, WeightTable};
 use crate::weights::{Weights, MAX_INFLUENCES};
 
+use super::groups::Groups;
 use super::{cor, dqs, lbs, sbs};
 
 /// A skinning method.
@@ -376,7 +377,8 @@ const ROTATION_METHODS_TOLERANCE: f64 = 1e-3;
 /// Method-specific precomputed data.
 #[derive(Debug, Clone)]
 enum Prepared<'a> {
-    Lbs,
+    /// Register blocks, on AVX-512 hosts without normals.
+    Lbs(Option<Groups>),
     Dqs,
     Sbs(sbs::BoneSets),
     Cor(Cow<'a, [[f32; 3]]>),
@@ -453,7 +455,7 @@ impl<'a> Skinner<'a> {
     ) -> Result<Self> {
         let mut s = Self::validated(positions.into(), normals, weights, num_joints, method)?;
         s.prepared = match method {
-            Method::Lbs => Prepared::Lbs,
+            Method::Lbs => Prepared::Lbs(s.register_blocks()),
             Method::Dqs => Prepared::Dqs,
             Method::Sbs => Prepared::Sbs(sbs::BoneSets::new(&s.positions, &s.weights.view(&s.indices16))),
             Method::Cor => Prepared::Cor(Cow::Owned(cor::centres_of_rotation(
@@ -530,7 +532,7 @@ impl<'a> Skinner<'a> {
             return Err(Error::invalid("weights", format!("weights for {nw} vertices, but the mesh has {n}")));
         }
         check_weight_sums(&view, n)?;
-        Ok(Skinner { positions, normals, weights, indices16, num_joints, method, prepared: Prepared::Lbs, isa: Isa::detect() })
+        Ok(Skinner { positions, normals, weights, indices16, num_joints, method, prepared: Prepared::Lbs(None), isa: Isa::detect() })
     }
 
     /// Number of vertices `n`.
@@ -558,12 +560,50 @@ impl<'a> Skinner<'a> {
         &self.weights
     }
 
+    /// Vertices that LBS skins by its register-table kernel: those in 16-vertex groups whose
+    /// block of joints fits 32 table slots (the table is a pair of 512-bit registers per matrix
+    /// entry, indexed by a permute). Zero without AVX-512, with normals, or for other methods;
+    /// the rest go to the general kernel.
+    pub fn register_table_vertices(&self) -> usize {
+        match &self.prepared {
+            #[cfg(target_arch = "x86_64")]
+            Prepared::Lbs(Some(g)) if self.isa == Isa::Avx512 => g.covered(),
+            _ => 0,
+        }
+    }
+
+    /// Bytes of weight data (indices + values) the kernels read per vertex and frame, averaged
+    /// over the mesh: the layout's [`SkinWeights::bytes_per_vertex`], except that the register
+    /// blocks read their own slots (a byte per influence, padded to 4) and the layout's values.
+    pub fn weight_bytes_per_vertex(&self) -> f64 {
+        let n = self.num_vertices().max(1) as f64;
+        let covered = self.register_table_vertices() as f64;
+        let (k, layout) = (self.weights.k(), self.weights.bytes_per_vertex());
+        let value_size = match &self.weights {
+            SkinWeights::Standard(_) => 4,
+            SkinWeights::Compact(c) => match &**c {
+                CompactWeights::U8 { .. } => 1,
+                CompactWeights::U16 { .. } => 2,
+            },
+        };
+        (covered * Groups::bytes_per_vertex(k, value_size) as f64 + (n - covered) * layout as f64) / n
+    }
+
     /// The per-vertex centres of rotation, for [`Method::Cor`].
     pub fn centres(&self) -> Option<&[[f32; 3]]> {
         match &self.prepared {
             Prepared::Cor(c) => Some(c),
             _ => None,
         }
+    }
+
+    /// LBS's register blocks ([`groups`](super::groups)), for positions only on AVX-512 hosts.
+    fn register_blocks(&self) -> Option<Groups> {
+        #[cfg(target_arch = "x86_64")]
+        if self.isa == Isa::Avx512 && self.normals.is_none() {
+            return Some(Groups::new(&self.weights.view(&self.indices16), self.num_vertices(), self.num_joints));
+        }
+        None
     }
 
     /// Hemisphere dot products one frame takes without a sign table: `n · (K − 1)`.
@@ -717,9 +757,9 @@ impl<'a> Skinner<'a> {
             scratch.splits.extend(transforms.iter().map(|m| split_rigid(&m.as_dmat4()).expect("validated")));
         }
         match &self.prepared {
-            Prepared::Lbs => {
+            Prepared::Lbs(groups) => {
                 fill_affine(transforms, &mut scratch.affine);
-                lbs::run(&inputs, &scratch.affine, out_positions, out_normals);
+                lbs::run(&inputs, &scratch.affine, groups.as_ref(), out_positions, out_normals);
             }
             Prepared::Dqs => {
                 let rigid = scratch.splits.iter().all(|s| s.is_rigid(DQS_RIGID_TOLERANCE));

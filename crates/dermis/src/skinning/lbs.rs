@@ -11,27 +11,33 @@
 //!
 //! Kernel: per vertex, the K palette matrices (16 floats, column-major) are blended lane by lane
 //! — contiguous float arithmetic the compiler turns into 8-wide vector ops — then applied.
+//! The hand-vectorised kernels are in `avx2.rs`; on AVX-512 hosts, positions-only LBS runs
+//! most vertices through register tables instead (`groups.rs`).
 
 use super::engine::{apply_affine, blend, cross, dispatch, normalize3, with_k, Affine16, Inputs, Isa};
+use super::groups::{Groups, GROUP};
 use crate::skinning::layout::{JointIndex, WeightValue};
 
 /// Skins all vertices with the LBS palette `[J]`.
-pub(crate) fn run(inputs: &Inputs<'_>, palette: &[Affine16], out_positions: &mut [[f32; 3]], out_normals: Option<&mut [[f32; 3]]>) {
+/// `groups`, built for AVX-512 hosts without normals, sends most vertices to the register-table
+/// kernel ([`super::groups`]).
+pub(crate) fn run(inputs: &Inputs<'_>, palette: &[Affine16], groups: Option<&Groups>, out_positions: &mut [[f32; 3]], out_normals: Option<&mut [[f32; 3]]>) {
     match inputs.isa {
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 | Isa::Avx512 => dispatch!(inputs, out_positions, out_normals, kernel_simd, (palette, inputs.isa)),
+        Isa::Avx2 | Isa::Avx512 => dispatch!(inputs, out_positions, out_normals, kernel_simd, (palette, inputs.isa, groups)),
         Isa::Baseline => dispatch!(inputs, out_positions, out_normals, kernel, (palette)),
     }
 }
 
 /// One chunk by the hand-vectorised kernel for `isa`: [`super::avx2::lbs_avx512`] or
-/// [`super::avx2::lbs`].
+/// [`super::avx2::lbs`], and with `groups` (positions only, AVX-512) its register blocks by
+/// [`super::avx2::lbs_register_block`].
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn kernel_simd<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
-    (palette, isa): (&[Affine16], Isa),
-    _start: usize,
+    (palette, isa, groups): (&[Affine16], Isa, Option<&Groups>),
+    start: usize,
     pos: &[[f32; 3]],
     nrm: &[[f32; 3]],
     idx: &[I],
@@ -42,7 +48,18 @@ fn kernel_simd<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     // SAFETY: dispatched only for `Isa::Avx2` and `Isa::Avx512`, each detected at run time;
     // indices validated < J.
     unsafe {
-        if isa == Isa::Avx512 {
+        if let (Isa::Avx512, Some(groups), false) = (isa, groups, N) {
+            for b in groups.blocks_in(start, start + pos.len()) {
+                let r = b.start - start..b.start - start + b.len;
+                match &b.registers {
+                    Some((first, offsets)) => {
+                        let slots = groups.slots[first * K.div_ceil(4) * GROUP..].as_ptr();
+                        super::avx2::lbs_register_block::<K, W>(palette, offsets, slots, groups.values::<W>(*first, K), &pos[r.clone()], &mut out_p[r])
+                    }
+                    None => super::avx2::lbs_avx512::<K, N, I, W>(palette, &pos[r.clone()], nrm, &idx[r.start * K..r.end * K], &val[r.start * K..r.end * K], &mut out_p[r], out_n),
+                }
+            }
+        } else if isa == Isa::Avx512 {
             super::avx2::lbs_avx512::<K, N, I, W>(palette, pos, nrm, idx, val, out_p, out_n)
         } else {
             super::avx2::lbs::<K, N, I, W>(palette, pos, nrm, idx, val, out_p, out_n)

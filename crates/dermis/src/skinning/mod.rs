@@ -10,6 +10,8 @@ mod avx2;
 pub mod cor;
 pub mod dqs;
 pub mod engine;
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+mod groups;
 pub mod layout;
 pub mod lbs;
 pub mod probe;
