@@ -125,6 +125,19 @@ const WEIGHT_BLOCK: usize = 64;
 /// One block's weights as f32 (K ≤ 8), on the stack.
 type WeightBuf = [f32; WEIGHT_BLOCK * 8];
 
+/// Sixteen weights at `w` as f32 (u8/u16 unorm → f32 as [`WeightValue::weight`] does).
+#[inline(always)]
+unsafe fn weights16<W: WeightValue>(w: *const W) -> __m512 {
+    let id = TypeId::of::<W>();
+    if id == TypeId::of::<f32>() {
+        _mm512_loadu_ps(w as *const f32)
+    } else if id == TypeId::of::<u16>() {
+        _mm512_mul_ps(_mm512_cvtepi32_ps(_mm512_cvtepu16_epi32(_mm256_loadu_si256(w as *const __m256i))), _mm512_set1_ps(1.0 / 65535.0))
+    } else {
+        _mm512_mul_ps(_mm512_cvtepi32_ps(_mm512_cvtepu8_epi32(_mm_loadu_si128(w as *const __m128i))), _mm512_set1_ps(1.0 / 255.0))
+    }
+}
+
 /// The `count` weights at `val` as f32: `val` itself when they are f32, else converted into
 /// `buf`, sixteen per vector with AVX-512F, else eight (u8/u16 unorm → f32, the same operations as
 /// [`WeightValue::weight`], so bit for bit its result). The kernels then broadcast every
@@ -141,14 +154,7 @@ unsafe fn f32_weights<W: WeightValue, const WIDE: bool>(val: *const W, count: us
     let mut i = 0;
     // Sixteen per vector with AVX-512F (callers enable it when `WIDE`).
     while WIDE && i + 16 <= count {
-        let x = if id == TypeId::of::<u16>() {
-            let u = _mm512_cvtepu16_epi32(_mm256_loadu_si256(val.add(i) as *const __m256i));
-            _mm512_mul_ps(_mm512_cvtepi32_ps(u), _mm512_set1_ps(1.0 / 65535.0))
-        } else {
-            let u = _mm512_cvtepu8_epi32(_mm_loadu_si128(val.add(i) as *const __m128i));
-            _mm512_mul_ps(_mm512_cvtepi32_ps(u), _mm512_set1_ps(1.0 / 255.0))
-        };
-        _mm512_storeu_ps(out.add(i), x);
+        _mm512_storeu_ps(out.add(i), weights16(val.add(i)));
         i += 16;
     }
     while i + 8 <= count {
@@ -696,19 +702,6 @@ unsafe fn lbs_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue,
                 store_point(out_n.as_mut_ptr(), v, m, cofactor_normal(a01, a23, point(nrm.as_ptr(), v, m)));
             }
         }
-    }
-}
-
-/// Sixteen weights at `w` as f32 (u8/u16 unorm → f32 as [`WeightValue::weight`] does).
-#[inline(always)]
-unsafe fn weights16<W: WeightValue>(w: *const W) -> __m512 {
-    let id = TypeId::of::<W>();
-    if id == TypeId::of::<f32>() {
-        _mm512_loadu_ps(w as *const f32)
-    } else if id == TypeId::of::<u16>() {
-        _mm512_mul_ps(_mm512_cvtepi32_ps(_mm512_cvtepu16_epi32(_mm256_loadu_si256(w as *const __m256i))), _mm512_set1_ps(1.0 / 65535.0))
-    } else {
-        _mm512_mul_ps(_mm512_cvtepi32_ps(_mm512_cvtepu8_epi32(_mm_loadu_si128(w as *const __m128i))), _mm512_set1_ps(1.0 / 255.0))
     }
 }
 

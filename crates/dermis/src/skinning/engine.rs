@@ -565,28 +565,30 @@ impl<'a> Skinner<'a> {
     /// entry, indexed by a permute). Zero without AVX-512, with normals, or for other methods;
     /// the rest go to the general kernel.
     pub fn register_table_vertices(&self) -> usize {
-        match &self.prepared {
-            #[cfg(target_arch = "x86_64")]
-            Prepared::Lbs(Some(g)) if self.isa == Isa::Avx512 => g.covered(),
-            _ => 0,
-        }
+        self.register_groups().map_or(0, Groups::covered)
     }
 
     /// Bytes of weight data (indices + values) the kernels read per vertex and frame, averaged
     /// over the mesh: the layout's [`SkinWeights::bytes_per_vertex`], except that the register
     /// blocks read their own slots (a byte per influence, padded to 4) and the layout's values.
     pub fn weight_bytes_per_vertex(&self) -> f64 {
-        let n = self.num_vertices().max(1) as f64;
-        let covered = self.register_table_vertices() as f64;
-        let (k, layout) = (self.weights.k(), self.weights.bytes_per_vertex());
-        let value_size = match &self.weights {
-            SkinWeights::Standard(_) => 4,
-            SkinWeights::Compact(c) => match &**c {
-                CompactWeights::U8 { .. } => 1,
-                CompactWeights::U16 { .. } => 2,
-            },
-        };
-        (covered * Groups::bytes_per_vertex(k, value_size) as f64 + (n - covered) * layout as f64) / n
+        let layout = self.weights.bytes_per_vertex() as f64;
+        match self.register_groups() {
+            Some(g) => {
+                let (n, covered) = (self.num_vertices().max(1) as f64, g.covered() as f64);
+                (covered * g.bytes_per_vertex() as f64 + (n - covered) * layout) / n
+            }
+            None => layout,
+        }
+    }
+
+    /// The register blocks the kernels use (LBS, positions only, AVX-512).
+    fn register_groups(&self) -> Option<&Groups> {
+        match &self.prepared {
+            #[cfg(target_arch = "x86_64")]
+            Prepared::Lbs(Some(g)) if self.isa == Isa::Avx512 => Some(g),
+            _ => None,
+        }
     }
 
     /// The per-vertex centres of rotation, for [`Method::Cor`].

@@ -37,7 +37,7 @@ pub(crate) struct Block {
     pub len: usize,
     /// For a register block, its first group and the palette offsets (joint × 16 floats) of
     /// its slots, unused slots repeating joint 0; `None` for the general kernel.
-    pub registers: Option<(usize, Box<[i32; SLOTS]>)>,
+    pub registers: Option<(usize, [i32; SLOTS])>,
 }
 
 /// The blocks of a mesh and its repacked weights (see the module docs).
@@ -50,6 +50,7 @@ pub(crate) struct Groups {
     /// Weights as bytes of the layout's weight type, `[groups][K][16]`.
     values: Vec<u8>,
     value_size: usize,
+    k: usize,
 }
 
 impl Groups {
@@ -63,10 +64,15 @@ impl Groups {
         }
     }
 
+    /// The slots of group `g` onwards.
+    pub(crate) fn slots(&self, g: usize) -> *const u32 {
+        self.slots[g * self.k.div_ceil(4) * GROUP..].as_ptr()
+    }
+
     /// The weights of group `g` onwards, as `W` (the layout's type, checked by size).
-    pub(crate) fn values<W: WeightValue>(&self, g: usize, k: usize) -> *const W {
+    pub(crate) fn values<W: WeightValue>(&self, g: usize) -> *const W {
         assert_eq!(std::mem::size_of::<W>(), self.value_size, "the weight layout the groups were built from");
-        self.values[g * k * GROUP * self.value_size..].as_ptr() as *const W
+        self.values[g * self.k * GROUP * self.value_size..].as_ptr() as *const W
     }
 
     /// The blocks that start inside `[start, end)` (a chunk's: blocks never straddle one).
@@ -82,8 +88,8 @@ impl Groups {
     }
 
     /// Bytes the kernel reads per vertex of a register block for the weights (slots + values).
-    pub(crate) fn bytes_per_vertex(k: usize, value_size: usize) -> usize {
-        4 * k.div_ceil(4) + k * value_size
+    pub(crate) fn bytes_per_vertex(&self) -> usize {
+        4 * self.k.div_ceil(4) + self.k * self.value_size
     }
 }
 
@@ -113,7 +119,7 @@ fn build<I: JointIndex, W: WeightValue>(t: &WeightTable<'_, I, W>, n: usize, num
             |marks, c| build_chunk(t, c * chunk, ((c + 1) * chunk).min(n), marks),
         )
         .collect();
-    let mut groups = Groups { blocks: Vec::new(), slots: Vec::new(), values: Vec::new(), value_size };
+    let mut groups = Groups { blocks: Vec::new(), slots: Vec::new(), values: Vec::new(), value_size, k: t.k };
     let mut num_groups = 0;
     for mut part in parts {
         for b in &mut part.blocks {
@@ -134,7 +140,7 @@ fn build_chunk<I: JointIndex, W: WeightValue>(t: &WeightTable<'_, I, W>, cs: usi
     let k = t.k;
     let words = k.div_ceil(4);
     let value_size = std::mem::size_of::<W>();
-    let mut groups = Groups { blocks: Vec::new(), slots: Vec::new(), values: Vec::new(), value_size };
+    let mut groups = Groups { blocks: Vec::new(), slots: Vec::new(), values: Vec::new(), value_size, k };
     let mut num_groups = 0;
     let mut open: Option<Open> = None;
     let mut v = cs;
@@ -214,7 +220,7 @@ fn push_general(groups: &mut Groups, chunk_start: usize, start: usize, len: usiz
 
 /// Ends the open block at vertex `end` and frees its slots.
 fn close(groups: &mut Groups, o: Open, end: usize, slot_of: &mut [u8]) {
-    let mut offsets = Box::new([0i32; SLOTS]);
+    let mut offsets = [0i32; SLOTS];
     for (s, &j) in o.joints.iter().enumerate() {
         offsets[s] = (j * 16) as i32;
         slot_of[j] = u8::MAX;

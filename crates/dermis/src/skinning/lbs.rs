@@ -15,7 +15,7 @@
 //! most vertices through register tables instead (`groups.rs`).
 
 use super::engine::{apply_affine, blend, cross, dispatch, normalize3, with_k, Affine16, Inputs, Isa};
-use super::groups::{Groups, GROUP};
+use super::groups::Groups;
 use crate::skinning::layout::{JointIndex, WeightValue};
 
 /// Skins all vertices with the LBS palette `[J]`.
@@ -52,10 +52,7 @@ fn kernel_simd<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
             for b in groups.blocks_in(start, start + pos.len()) {
                 let r = b.start - start..b.start - start + b.len;
                 match &b.registers {
-                    Some((first, offsets)) => {
-                        let slots = groups.slots[first * K.div_ceil(4) * GROUP..].as_ptr();
-                        super::avx2::lbs_register_block::<K, W>(palette, offsets, slots, groups.values::<W>(*first, K), &pos[r.clone()], &mut out_p[r])
-                    }
+                    Some((first, offsets)) => super::avx2::lbs_register_block::<K, W>(palette, offsets, groups.slots(*first), groups.values::<W>(*first), &pos[r.clone()], &mut out_p[r]),
                     None => super::avx2::lbs_avx512::<K, N, I, W>(palette, &pos[r.clone()], nrm, &idx[r.start * K..r.end * K], &val[r.start * K..r.end * K], &mut out_p[r], out_n),
                 }
             }
