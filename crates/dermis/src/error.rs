@@ -1,12 +1,15 @@
 //! One error type for the whole core. Every message names *where* the problem is
-//! (file and line, or the element of a data structure) and what was expected.
+//! (file and line, a JSON pointer into a glTF document, or the element of a data structure)
+//! and what was expected. The kinds map one to one onto the Python exceptions of the bindings
+//! (`Io` → `OSError`/`FileNotFoundError`, `Parse` → `dermis.ParseError`, `Invalid` →
+//! `dermis.InvalidInputError`, `Retarget` → `dermis.RetargetError`).
 
 use std::path::Path;
 
 /// The error every fallible dermis function returns.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    /// The operating system refused a read or write.
+    /// The operating system refused a read or write (a missing file is `NotFound`).
     #[error("{path}: {source}")]
     Io {
         path: String,
@@ -14,23 +17,30 @@ pub enum Error {
         source: std::io::Error,
     },
     /// A text or binary file is malformed. `line` is 1-based; 0 when the format has no lines.
-    #[error("{}", fmt_parse(.file, *.line, .message))]
+    /// `pointer` is a JSON pointer into a glTF document (`/accessors/3/count`), empty elsewhere.
+    #[error("{}", fmt_parse(.file, *.line, .pointer, .message))]
     Parse {
         file: String,
         line: usize,
+        pointer: String,
         message: String,
     },
     /// Data handed to a function breaks its contract (shapes, NaN, unknown names, ...).
     /// `context` names the element, e.g. `weights.values[12, 3]`.
     #[error("{context}: {message}")]
     Invalid { context: String, message: String },
+    /// Posture matching cannot pair the two skeletons (no joint map fits, a mapped joint is
+    /// missing, the character is not a biped, ...).
+    #[error("{message}")]
+    Retarget { message: String },
 }
 
-fn fmt_parse(file: &str, line: usize, message: &str) -> String {
-    if line == 0 {
-        format!("{file}: {message}")
-    } else {
-        format!("{file}:{line}: {message}")
+fn fmt_parse(file: &str, line: usize, pointer: &str, message: &str) -> String {
+    match (line, pointer.is_empty()) {
+        (0, true) => format!("{file}: {message}"),
+        (0, false) => format!("{file}: {pointer}: {message}"),
+        (_, true) => format!("{file}:{line}: {message}"),
+        (_, false) => format!("{file}:{line}: {pointer}: {message}"),
     }
 }
 
@@ -45,11 +55,26 @@ impl Error {
 
     /// A parse error at `file:line`.
     pub fn parse(file: impl Into<String>, line: usize, message: impl Into<String>) -> Self {
-        Error::Parse { file: file.into(), line, message: message.into() }
+        Error::Parse { file: file.into(), line, pointer: String::new(), message: message.into() }
+    }
+
+    /// A parse error at the JSON pointer `pointer` (e.g. `/accessors/3/count`) of a document.
+    pub fn parse_at(file: impl Into<String>, pointer: impl Into<String>, message: impl Into<String>) -> Self {
+        Error::Parse { file: file.into(), line: 0, pointer: pointer.into(), message: message.into() }
     }
 
     /// A contract violation on the element named by `context`.
     pub fn invalid(context: impl Into<String>, message: impl Into<String>) -> Self {
         Error::Invalid { context: context.into(), message: message.into() }
+    }
+
+    /// Posture matching failed.
+    pub fn retarget(message: impl Into<String>) -> Self {
+        Error::Retarget { message: message.into() }
+    }
+
+    /// Whether this is an I/O error for a file that does not exist.
+    pub fn is_not_found(&self) -> bool {
+        matches!(self, Error::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound)
     }
 }

@@ -188,15 +188,15 @@ fn is_ancestor(s: &Skeleton, a: usize, mut b: usize) -> bool {
 fn resolve_map(map: &JointMap, target: &Skeleton, source: &Skeleton) -> Result<Vec<Option<usize>>> {
     let mut m = vec![None; target.len()];
     for (t, s) in &map.pairs {
-        let tj = target.index_of(t).ok_or_else(|| Error::invalid("retarget.mapping", format!("character joint '{t}' does not exist in the character's skeleton")))?;
-        let sj = source.index_of(s).ok_or_else(|| Error::invalid("retarget.mapping", format!("motion joint '{s}' (for character joint '{t}') does not exist in the motion's skeleton")))?;
+        let tj = target.index_of(t).ok_or_else(|| Error::retarget(format!("joint map: character joint '{t}' does not exist in the character's skeleton")))?;
+        let sj = source.index_of(s).ok_or_else(|| Error::retarget(format!("joint map: motion joint '{s}' (for character joint '{t}') does not exist in the motion's skeleton")))?;
         if m[tj].is_some() {
-            return Err(Error::invalid("retarget.mapping", format!("character joint '{t}' is mapped twice")));
+            return Err(Error::retarget(format!("joint map: character joint '{t}' is mapped twice")));
         }
         m[tj] = Some(sj);
     }
     if m.iter().all(Option::is_none) {
-        return Err(Error::invalid("retarget.mapping", "the joint map pairs no joints"));
+        return Err(Error::retarget("joint map: it pairs no joints"));
     }
     Ok(m)
 }

@@ -164,8 +164,7 @@ pub fn auto_joint_map(character: &Skeleton, motion: &Skeleton) -> Result<JointMa
     let pick = |s: &Skeleton, what: &str| {
         best_preset(s).ok_or_else(|| {
             let (p, score) = PRESETS.iter().map(|p| (p.name, p.score(s))).fold(("none", 0.0), |a, b| if b.1 > a.1 { b } else { a });
-            Error::invalid(
-                "retarget.mapping",
+            Error::retarget(
                 format!("the {what} skeleton matches no built-in rig (best: {p}, {:.0}% of its names); pass a joint map", score * 100.0),
             )
         })
