@@ -1,14 +1,23 @@
 """dermis — skeletal skinning of characters from motion capture.
 
 The package is a thin layer over a Rust core (``dermis._core``): arrays go in and come out
-as numpy arrays (float64 for kinematics, float32 for meshes, int32 for indices).
+as numpy arrays (float64 for kinematics, float32 for meshes, int32 for indices). The main job
+is :func:`animate` (posture matching, skin weights, skinning, in the core) and its measure is
+:func:`evaluate`; files are read by :func:`load_character` and :func:`load_motion`.
+
+Every error dermis raises is a :class:`Error`: :class:`ParseError` (a malformed file, with
+``.path``, ``.line`` or ``.pointer``), :class:`InvalidInputError`, :class:`RetargetError` (all
+three also ``ValueError``), :class:`IoError` (an ``OSError``) and :class:`NotFoundError` (a
+``FileNotFoundError``).
 """
 
+from dermis._core import Error, InvalidInputError, IoError, NotFoundError, ParseError, RetargetError
 from dermis._core import Skeleton, Weights, __version__
 from dermis._core import deformation_metrics, joint_regions, joints_of_interest, two_bone_cylinder
 from dermis._core import CompactWeights, Skinner, cor_centres, skin, skin_frames
 from dermis._core import Character, load_character, save_gltf, save_gltf_morph, save_mdd, save_obj, save_ply
 from dermis._core import Retargeted, procedural_character, range_of_motion, range_of_motion_segments, retarget
+from dermis._core import Animated, animate, evaluate, weight_methods
 from dermis.weights import compute_weights, weight_metrics
 from dermis.motion import Motion, load_motion, sample_motion
 from dermis.character_info import describe_character

@@ -6,10 +6,11 @@
    :func:`dermis.weight_metrics` (smoothness, stability and, where the character carries painted
    weights, agreement with them: ROC and precision–recall curves, AUC, L1 error) — the paper's
    Fig. 7–9;
-2. for each motion, retargeting (timed: "build the rig"), then every skinning method on the
-   character's default weights (authored if it has them, else bone heat), with the deformation
-   measures of :func:`dermis.deformation_metrics` per frame and per joint of interest (knees,
-   elbows, shoulders, forearm twist) — the paper's Fig. 10;
+2. for each motion and skinning method, the main job (:func:`dermis.animate`: retargeting,
+   timed as "build the rig", then skinning) on the character's default weights (authored if it
+   has them, else bone heat), measured by :func:`dermis.evaluate` on exactly what the job
+   skinned, per frame and per joint of interest (knees, elbows, shoulders, forearm twist) — the
+   paper's Fig. 10;
 3. a Table I analogue per skinning method: rig, weight and skinning times, peak memory,
    weight stability and texture retention.
 
@@ -94,55 +95,95 @@ def _thin_curve(metrics: dict, keys: Sequence[str], points: int = 200) -> None:
         metrics[k] = np.asarray(metrics[k])[idx]
 
 
+def weights_entry(character, weights, method: str | None, seconds: float, max_influences: int = 4) -> dict:
+    """The quality measures of one set of weights (in percent where the measure is a
+    fraction), its time, and the weights themselves (key ``weights``, left out of the JSON).
+    ``method``: the automatic method that made them (its stability is measured), or None."""
+    m = dermis.weight_metrics(character, weights, reference=character.weights,
+                              method=None if method == "authored" else method, max_influences=max_influences)
+    m["seconds"] = seconds
+    m["smoothness_pct"] = 100.0 * m["smoothness"]
+    if "dominant_agreement" in m:
+        m["dominant_agreement_pct"] = 100.0 * m["dominant_agreement"]
+        _thin_curve(m, ("precision", "recall"))
+        _thin_curve(m, ("fpr", "tpr"))
+    m["weights"] = weights
+    return m
+
+
 def evaluate_weights(character, methods: Sequence[str], max_influences: int = 4,
                      progress: Callable[[str], None] | None = None) -> dict[str, dict]:
-    """Every weight method on one character: time and quality measures (in percent where the
-    measure is a fraction)."""
-    reference = character.weights
+    """Every weight method on one character: :func:`weights_entry` of each."""
     out: dict[str, dict] = {}
     for method in methods:
-        if method == "authored" and reference is None:
+        if method == "authored" and character.weights is None:
             continue
         if progress:
             progress(f"weights {method}")
         w, seconds = _timed(lambda: dermis.compute_weights(character, method=method, max_influences=max_influences))
-        m = dermis.weight_metrics(character, w, reference=reference,
-                                  method=None if method == "authored" else method, max_influences=max_influences)
-        m["seconds"] = seconds
-        m["smoothness_pct"] = 100.0 * m["smoothness"]
-        if "dominant_agreement" in m:
-            m["dominant_agreement_pct"] = 100.0 * m["dominant_agreement"]
-            _thin_curve(m, ("precision", "recall"))
-            _thin_curve(m, ("fpr", "tpr"))
-        m["weights"] = w
-        out[method] = m
+        out[method] = weights_entry(character, w, method, seconds, max_influences)
     return out
 
 
-def evaluate_skinning(character, weights, retargeted, methods: Sequence[str], frames: slice,
-                      progress: Callable[[str], None] | None = None,
-                      centres: np.ndarray | None = None) -> dict[str, dict]:
-    """Every skinning method on one retargeted clip (the frames ``frames`` selects, step
-    included): time, memory and deformation measures. ``centres`` ``[n, 3]``: CoR's centres
-    of rotation for ``weights`` (computed once per character rather than once per clip); the
-    CoR time per frame then excludes that precomputation."""
-    transforms = np.ascontiguousarray(retargeted.skinning_transforms()[frames])
-    world = np.ascontiguousarray(retargeted.world_transforms()[frames])
-    out: dict[str, dict] = {}
-    for method in methods:
-        if progress:
-            progress(f"skinning {method}")
-        extra = {"centres": centres} if method == "cor" and centres is not None else {}
-        posed, seconds = _timed(lambda: dermis.skin(character.vertices, weights, transforms, method=method, **extra))
-        metrics = dermis.deformation_metrics(
-            character.vertices, character.faces, weights, character.skeleton, posed, world,
-            bind_transforms=np.linalg.inv(character.inverse_bind),
-        )
-        metrics["seconds"] = seconds
-        metrics["seconds_per_frame"] = seconds / max(1, posed.shape[0])
-        metrics["peak_mb"] = pipeline.peak_memory_mb()
-        out[method] = metrics
-    return out
+def skinning_entry(character, job, step: int = 1) -> dict:
+    """The deformation measures of one job (:func:`dermis.animate`), measured on exactly what it
+    skinned (:func:`dermis.evaluate`; every ``step``-th frame), with its time and the process's
+    peak memory."""
+    metrics = dermis.evaluate(character, job, step=step)
+    seconds = job.timings.get("skinning", 0.0)
+    metrics["seconds"] = seconds
+    metrics["seconds_per_frame"] = seconds / max(1, job.num_frames)
+    metrics["peak_mb"] = pipeline.peak_memory_mb()
+    return metrics
+
+
+def motion_entry(character, jobs: dict[str, Any], fps: float, step: int = 1) -> dict:
+    """A motion's part of the report from its jobs, one per skinning method (same map, weights
+    and frames), measured every ``step``-th skinned frame."""
+    first = next(iter(jobs.values()))
+    frames = first.frames[::step]
+    step = int(frames[1] - frames[0]) if len(frames) > 1 else 1
+    return {
+        "rig_seconds": first.timings.get("retarget", 0.0),
+        "map_source": first.retargeted.map_source,
+        "mapping": first.retargeted.mapping,
+        "frames": [int(frames[0]), int(frames[-1]) + 1, step],
+        "fps": float(fps),
+        "skinning": {method: skinning_entry(character, job, step) for method, job in jobs.items()},
+    }
+
+
+def character_entry(character, weights: dict[str, dict], skinning_weights: str,
+                    motions: dict[str, dict], cor_centres_seconds: float = 0.0) -> dict:
+    """A character's part of the report."""
+    return {
+        "vertices": int(character.vertices.shape[0]),
+        "faces": int(character.faces.shape[0]),
+        "joints": len(character.skeleton),
+        "has_painted_weights": character.weights is not None,
+        "weights": {m: {k: v for k, v in r.items() if k != "weights"} for m, r in weights.items()},
+        "skinning_weights": skinning_weights,
+        "cor_centres_seconds": cor_centres_seconds,
+        "motions": motions,
+    }
+
+
+def write_report(characters: dict[str, dict], out_dir: str | Path, html_name: str = "report.html") -> tuple[dict, list[Path]]:
+    """Completes the report (Table I, the per-joint summary, the paper's claims) and writes
+    ``<name>.json``, ``<name>.html`` (with its PNG figures) and ``<name>.md`` into ``out_dir``.
+    Returns the report and the paths of the three files."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    report: dict[str, Any] = {"machine": reports.machine_info(), "characters": characters}
+    report["table1"] = table1(report)
+    report["joint_summary"] = joint_summary(report)
+    report["paper_claims"] = paper_comparison(report)
+    stem = Path(html_name).stem
+    written = [out_dir / f"{stem}.json", out_dir / html_name, out_dir / f"{stem}.md"]
+    reports.write_json(written[0], report)
+    write_html(out_dir, report, html_name)
+    reports.write_atomic(written[2], summary_markdown(report))
+    return report, written
 
 
 def evaluate(
@@ -155,64 +196,49 @@ def evaluate(
     frames: str | None = None,
     max_influences: int = 4,
     frame_step: int = 1,
+    mapping: dict[str, str] | str | None = None,
     progress: Callable[[str], None] | None = None,
     html_name: str = "report.html",
 ) -> dict:
     """Run the experiment and write ``report.json``, ``report.html`` (or ``html_name``) and PNG
     figures into ``out_dir``.
 
-    Returns the report as a dict (the content of ``report.json``).
+    Every (character, motion, skinning method) is one run of the main job
+    (:func:`dermis.animate`) on the character's default weights, measured by
+    :func:`dermis.evaluate`. Returns the report as a dict (the content of ``report.json``).
     """
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    report: dict[str, Any] = {"machine": reports.machine_info(), "characters": {}}
+    entries: dict[str, dict] = {}
     for ch in characters:
         character = ch.character
-        entry: dict[str, Any] = {
-            "vertices": int(character.vertices.shape[0]),
-            "faces": int(character.faces.shape[0]),
-            "joints": len(character.skeleton),
-            "has_painted_weights": character.weights is not None,
-        }
         weights = evaluate_weights(character, weight_methods, max_influences, progress)
-        entry["weights"] = {m: {k: v for k, v in r.items() if k != "weights"} for m, r in weights.items()}
         default = pipeline.default_weight_method(character)
         if default not in weights:
             default = next(iter(weights))
-        entry["skinning_weights"] = default
         skin_weights = weights[default]["weights"]
         # CoR's centres depend on the mesh and weights only: computed once for all the motions.
-        centres = None
-        entry["cor_centres_seconds"] = 0.0
+        centres, centres_seconds = None, 0.0
         if "cor" in skinning_methods:
             if ch.cor_centres is not None:
-                centres, entry["cor_centres_seconds"] = ch.cor_centres
+                centres, centres_seconds = ch.cor_centres
             else:
                 if progress:
                     progress(f"{ch.label}: CoR centres")
-                centres, entry["cor_centres_seconds"] = _timed(lambda: dermis.cor_centres(character.vertices, skin_weights))
-        entry["motions"] = {}
+                centres, centres_seconds = _timed(lambda: dermis.cor_centres(character.vertices, skin_weights))
+        motion_entries = {}
         for mo in motions:
-            if progress:
-                progress(f"{ch.label}: retarget {mo.label}")
-            retargeted, rig_seconds = _timed(lambda: dermis.retarget(mo.motion, character))
-            num = retargeted.motion.num_frames
-            sel = pipeline.parse_frames(frames, num)
-            sel = slice(sel.start, sel.stop, max(1, frame_step))
-            results = evaluate_skinning(character, skin_weights, retargeted, skinning_methods, sel, progress, centres)
-            entry["motions"][mo.label] = {
-                "rig_seconds": rig_seconds,
-                "frames": [sel.start, sel.stop, sel.step],
-                "fps": float(mo.motion.fps),
-                "skinning": results,
-            }
-        report["characters"][ch.label] = entry
-    report["table1"] = table1(report)
-    report["joint_summary"] = joint_summary(report)
-    report["paper_claims"] = paper_comparison(report)
-    reports.write_json(out_dir / Path(html_name).with_suffix(".json").name, report)
-    write_html(out_dir, report, html_name)
-    reports.write_atomic(out_dir / Path(html_name).with_suffix(".md").name, summary_markdown(report))
+            sel = pipeline.parse_frames(frames, mo.motion.num_frames)
+            jobs = {}
+            for method in skinning_methods:
+                if progress:
+                    progress(f"{ch.label}, {mo.label}: {method}")
+                jobs[method] = dermis.animate(
+                    character, mo.motion, mapping=mapping, weights=skin_weights, skinning=method,
+                    start=sel.start, stop=sel.stop, step=max(1, frame_step),
+                    centres=centres if method == "cor" else None,
+                )
+            motion_entries[mo.label] = motion_entry(character, jobs, mo.motion.fps)
+        entries[ch.label] = character_entry(character, weights, default, motion_entries, centres_seconds)
+    report, _ = write_report(entries, out_dir, html_name)
     return report
 
 

@@ -7,7 +7,6 @@ time and memory went.
 
 from __future__ import annotations
 
-import json
 import os
 import resource
 import time
@@ -103,35 +102,31 @@ def parse_frames(spec: str | None, num_frames: int) -> slice:
 
 def load_character_arg(spec: str | os.PathLike | None):
     """A character from the command line: ``builtin`` (or None) for the procedural character,
-    a MakeHuman ``base.obj`` (its ``.mhskel``/``.mhw`` found beside it), or any file
-    :func:`dermis.load_character` reads."""
+    else any file :func:`dermis.load_character` reads (a MakeHuman ``base.obj`` finds its
+    ``.mhskel``/``.mhw`` beside it)."""
     if spec is None or str(spec) == "builtin":
         return dermis.procedural_character()
-    path = Path(spec)
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: no such character file")
-    if path.suffix.lower() == ".obj":
-        skel = next(iter(sorted(path.parent.glob("*.mhskel"))), None)
-        if skel is not None:
-            weights = next(iter(sorted(path.parent.glob("*.mhw"))), None)
-            return dermis.load_character(path, skeleton=skel, weights=weights)
-    return dermis.load_character(path)
+    return dermis.load_character(spec)
 
 
-def load_motion_arg(paths: Sequence[str | os.PathLike] | None, character):
-    """A motion from the command line: none or ``builtin`` for the range-of-motion clip, a
-    ``.bvh``, or an ``.asf`` followed by its ``.amc``."""
+def load_motion_arg(paths: Sequence[str | os.PathLike] | None, character=None):
+    """A motion from the command line: none or ``builtin`` for the range-of-motion clip, else
+    the files :func:`dermis.load_motion` reads (a ``.bvh``, or an ``.asf`` and its ``.amc``)."""
     if not paths or (len(paths) == 1 and str(paths[0]) == "builtin"):
         return dermis.range_of_motion()
-    for p in paths:
-        if not Path(p).exists():
-            raise FileNotFoundError(f"{p}: no such motion file")
     return dermis.load_motion(*paths)
 
 
 def default_weight_method(character) -> str:
     """Authored weights where the character has them, else bone heat."""
     return "authored" if character.weights is not None else "heat"
+
+
+def _record_job(result: AnimateResult, job) -> None:
+    """The core's stage timings of ``job``, with the peak memory after it."""
+    peak = peak_memory_mb()
+    for name, seconds in job.timings.items():
+        result.stages.append(StageTiming(name, seconds, peak))
 
 
 def animate(
@@ -149,7 +144,8 @@ def animate(
     max_influences: int = 4,
     progress: bool = True,
 ) -> AnimateResult:
-    """Put ``motion`` on ``character`` and write the result.
+    """Put ``motion`` on ``character`` (the core's main job, :func:`dermis.animate`) and write
+    what it made.
 
     Parameters
     ----------
@@ -161,7 +157,8 @@ def animate(
         result is baked: morph targets in the GLB for clips of at most
         :data:`MAX_MORPH_FRAMES` frames, else the bind-pose GLB plus ``<output>.mdd``.
     mapping : dict, path or None
-        Character-joint → motion-joint names; None picks a built-in preset by name overlap.
+        Character-joint → motion-joint names (a JSON file is read by the core); None: chosen
+        automatically.
     weights : str or None
         One of :data:`WEIGHT_METHODS`; None: authored if the character has them, else heat.
     skinning : str
@@ -173,8 +170,10 @@ def animate(
     preview : path or None
         ``.mp4``, ``.gif`` or ``.png`` (a contact sheet of frames).
     report : path or None
-        ``.html`` deformation report of the clip.
+        ``.html`` deformation report of what was made (same map, weights, method and frames);
+        ``.json`` and ``.md`` of the same name are written beside it.
     """
+    from dermis import evaluate as ev
     from dermis import preview as previews
 
     if skinning not in SKINNING_METHODS:
@@ -187,35 +186,28 @@ def animate(
     output = Path(output)
     if output.suffix.lower() != ".glb":
         raise ValueError(f"{output}: the output must be a .glb file")
-    if isinstance(mapping, (str, os.PathLike)):
-        mapping = json.loads(Path(mapping).read_text())
 
     result = AnimateResult()
     result.choices = {"weights": method, "skinning": skinning}
-    with result.stage("retarget"):
-        retargeted = dermis.retarget(motion, character, mapping=mapping)
-        transforms = retargeted.skinning_transforms()
-        sel = parse_frames(frames, transforms.shape[0])
-        transforms = np.ascontiguousarray(transforms[sel])
-        rate = float(fps) if fps else float(motion.fps)
-    with result.stage("weights"):
-        w = dermis.compute_weights(character, method=method, max_influences=max_influences)
-    with result.stage("skinning"):
-        posed = dermis.skin(character.vertices, w, transforms, method=skinning)
-    result.num_frames, result.num_vertices = posed.shape[0], posed.shape[1]
-    result.num_joints = transforms.shape[1]
+    sel = parse_frames(frames, motion.num_frames)
+    job = dermis.animate(character, motion, mapping=mapping, weights=method, skinning=skinning,
+                         start=sel.start, stop=sel.stop, max_influences=max_influences)
+    _record_job(result, job)
+    result.choices["map"] = job.retargeted.map_source
+    rate = float(fps) if fps else float(job.fps)
+    result.num_frames, result.num_vertices = job.num_frames, int(character.vertices.shape[0])
+    result.num_joints = len(character.skeleton)
 
     with result.stage("write"):
         output.parent.mkdir(parents=True, exist_ok=True)
         if skinning == "lbs":
-            local = retargeted.motion.local_transforms()[sel]
-            dermis.save_gltf(output, character, animation=local, weights=w, fps=rate)
-        elif posed.shape[0] <= MAX_MORPH_FRAMES:
-            dermis.save_gltf_morph(output, character, posed, rate)
+            dermis.save_gltf(output, character, animation=job.motion, weights=job.weights, fps=rate)
+        elif job.num_frames <= MAX_MORPH_FRAMES:
+            dermis.save_gltf_morph(output, character, job, rate)
         else:
-            dermis.save_gltf(output, character, weights=w)
+            dermis.save_gltf(output, character, weights=job.weights)
             mdd = output.with_suffix(".mdd")
-            dermis.save_mdd(mdd, posed, rate)
+            dermis.save_mdd(mdd, job, rate)
             result.outputs["mdd"] = mdd
         result.outputs["glb"] = output
 
@@ -224,19 +216,21 @@ def animate(
             preview = Path(preview)
             # Previews play at most 30 frames/s: a 120 Hz capture shows every 4th frame.
             step = max(1, round(rate / 30.0))
-            images = previews.render_frames(posed[::step], character.faces, camera="follow")
+            images = previews.render_frames(job.posed[::step], character.faces, camera="follow")
             save_preview(preview, images, rate / step)
             result.outputs["preview"] = preview
 
     if report is not None:
-        from dermis import evaluate as ev
-
         with result.stage("report"):
+            # Measures what was made: this job's map, weights, method and frames.
             report = Path(report)
-            ev.evaluate([ev.CharacterInput(character.name, character)], [ev.MotionInput("motion", motion)],
-                        report.parent, weight_methods=(method,), skinning_methods=(skinning,),
-                        frames=frames, max_influences=max_influences, html_name=report.name)
+            weights_seconds = job.timings.get("weights", 0.0)
+            w = {method: ev.weights_entry(character, job.weights, method, weights_seconds, max_influences)}
+            m = {"motion": ev.motion_entry(character, {skinning: job}, motion.fps)}
+            entry = ev.character_entry(character, w, method, m, job.timings.get("centres", 0.0))
+            _, written = ev.write_report({character.name: entry}, report.parent, report.name)
             result.outputs["report"] = report
+            result.outputs["report json"], result.outputs["report md"] = written[0], written[2]
     return result
 
 
@@ -260,7 +254,7 @@ def demo(out_dir: str | os.PathLike = "dermis-demo", *, progress: bool = True) -
     Writes into ``out_dir``: ``lbs.glb`` (skin + skeletal animation, plays in any glTF viewer),
     ``dqs.glb`` + ``dqs.mdd`` (the DQS result as a point cache), ``compare.mp4`` (LBS | DQS |
     CoR side by side), ``weights.png`` (dominant bone per vertex) and ``report/`` (the
-    evaluation of this clip, measured on every third frame).
+    evaluation of these jobs, measured on every third frame).
     """
     from dermis import evaluate as ev
     from dermis import preview as previews
@@ -271,35 +265,27 @@ def demo(out_dir: str | os.PathLike = "dermis-demo", *, progress: bool = True) -
     with result.stage("load"):
         character = dermis.procedural_character()
         motion = dermis.range_of_motion()
-    with result.stage("retarget"):
-        retargeted = dermis.retarget(motion, character)
-        transforms = retargeted.skinning_transforms()
-        local = retargeted.motion.local_transforms()
-    with result.stage("weights"):
-        weights = dermis.compute_weights(character, method="heat")
     methods = ("lbs", "dqs", "cor")
-    posed = {}
-    with result.stage("skinning"):
-        # CoR's centres of rotation cost seconds on this mesh: computed once, for the skinning
-        # here and the report's.
-        start = time.perf_counter()
-        centres = dermis.cor_centres(character.vertices, weights)
-        cor_seconds = time.perf_counter() - start
-        for m in methods:
-            posed[m] = dermis.skin(character.vertices, weights, transforms, method=m,
-                                   **({"centres": centres} if m == "cor" else {}))
+    # One job per method; the first computes the weights, the others share them (bone heat
+    # costs seconds here), so every method skins the same weights.
+    jobs = {"lbs": dermis.animate(character, motion, weights="heat", skinning="lbs")}
+    weights = jobs["lbs"].weights
+    for m in methods[1:]:
+        jobs[m] = dermis.animate(character, motion, weights=weights, skinning=m)
+    for job in jobs.values():
+        _record_job(result, job)
     rate = float(motion.fps)
     with result.stage("write"):
         # LBS plays as a skin in any glTF viewer; DQS is baked into a point cache beside its
         # bind-pose GLB (Blender: import the GLB, then the MDD onto the mesh).
-        dermis.save_gltf(out / "lbs.glb", character, animation=local, weights=weights, fps=rate)
+        dermis.save_gltf(out / "lbs.glb", character, animation=jobs["lbs"].motion, weights=weights, fps=rate)
         dermis.save_gltf(out / "dqs.glb", character, weights=weights)
-        dermis.save_mdd(out / "dqs.mdd", posed["dqs"], rate)
+        dermis.save_mdd(out / "dqs.mdd", jobs["dqs"], rate)
         result.outputs["glb"] = out / "lbs.glb"
         result.outputs["dqs cache"] = out / "dqs.mdd"
     with result.stage("preview"):
         step = max(1, round(rate / 15.0))
-        panels = [previews.render_frames(posed[m][::step], character.faces, camera="fixed", width=320, height=400)
+        panels = [previews.render_frames(jobs[m].posed[::step], character.faces, camera="fixed", width=320, height=400)
                   for m in methods]
         save_preview(out / "compare.mp4", previews.side_by_side(panels, [m.upper() for m in methods]), rate / step)
         still = previews.render_frames(character.vertices, character.faces,
@@ -308,12 +294,15 @@ def demo(out_dir: str | os.PathLike = "dermis-demo", *, progress: bool = True) -
         result.outputs["preview"] = out / "compare.mp4"
         result.outputs["weights"] = out / "weights.png"
     with result.stage("report"):
-        ev.evaluate([ev.CharacterInput("procedural", character, cor_centres=(centres, cor_seconds))],
-                    [ev.MotionInput("range_of_motion", motion)],
-                    out / "report", weight_methods=("heat",), skinning_methods=methods, frame_step=3)
+        # The report measures these jobs, on every third frame they skinned (the measures cost
+        # far more than the skinning).
+        w = {"heat": ev.weights_entry(character, weights, "heat", jobs["lbs"].timings["weights"])}
+        entry = ev.character_entry(character, w, "heat", {"range_of_motion": ev.motion_entry(character, jobs, motion.fps, step=3)},
+                                   jobs["cor"].timings.get("centres", 0.0))
+        ev.write_report({"procedural": entry}, out / "report")
         result.outputs["report"] = out / "report" / "report.html"
     result.choices = {"character": "procedural", "motion": "range of motion", "weights": "heat",
                       "skinning": "lbs, dqs, cor"}
-    result.num_frames, result.num_vertices = transforms.shape[0], character.vertices.shape[0]
-    result.num_joints = transforms.shape[1]
+    result.num_frames, result.num_vertices = jobs["lbs"].num_frames, character.vertices.shape[0]
+    result.num_joints = len(character.skeleton)
     return result

@@ -2,105 +2,48 @@
 
 Methods (``dermis.weight_methods()``): ``ebb`` (the paper's extended bounding boxes, faithful),
 ``closest`` (Maya's closest distance), ``projection`` (skeletal projection), ``heat``
-(Baran & Popović bone heat) and ``authored`` (the character's painted weights, passed through).
-Weight indices are joint indices: a bone is the segment from a joint to its child and is moved
-by that joint's skinning transform.
+(Baran & Popović bone heat), ``heat_soft`` and ``authored`` (the character's painted weights,
+passed through). Weight indices are joint indices: a bone is the segment from a joint to its
+child and is moved by that joint's skinning transform.
 
-A *character* here is any object with ``vertices`` (or ``positions``) ``[n, 3]``, ``faces``
-``[m, 3]`` and ``skeleton`` attributes (optionally ``mesh`` holding the first two), and
-optionally ``weights`` (painted :class:`dermis.Weights`) and ``inverse_bind`` ``[J, 4, 4]`` or
-``joint_positions`` ``[J, 3]`` (the bind pose; the skeleton's rest pose otherwise).
-:func:`load` returns one.
+Both functions take a :class:`dermis.Character` (what :func:`dermis.load_character` returns, or
+one built from arrays: ``dermis.Character(name, vertices, faces, skeleton, joint_positions=...)``)
+and run in the core; nothing is computed here.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from os import PathLike
 from typing import Any, Callable
 
-import numpy as np
-
 from dermis import _core
 
-__all__ = ["WeightCharacter", "load", "compute_weights", "weight_metrics", "METHODS"]
+__all__ = ["load", "compute_weights", "weight_metrics", "METHODS"]
 
 METHODS: list[str] = list(_core.weight_methods())
 
 
-@dataclass
-class WeightCharacter:
-    """A mesh bound to a skeleton, as the weight tools need it.
+def load(path: str | PathLike[str]) -> _core.Character:
+    """A character for the weight tools: any file :func:`dermis.load_character` reads (a
+    ``.glb``/``.gltf``, a MakeHuman ``base.obj`` or ``.mhskel`` with its files beside it)."""
+    from dermis import load_character
 
-    Attributes
-    ----------
-    name : str
-    vertices : numpy.ndarray
-        ``[n, 3]`` float32 bind-pose positions, metres.
-    faces : numpy.ndarray
-        ``[m, 3]`` int32 triangles.
-    skeleton : dermis.Skeleton
-    joint_positions : numpy.ndarray
-        ``[J, 3]`` float32 joint positions in the bind pose (the mesh's space).
-    weights : dermis.Weights or None
-        Painted weights, when the file has them.
-    """
-
-    name: str
-    vertices: np.ndarray
-    faces: np.ndarray
-    skeleton: Any
-    joint_positions: np.ndarray
-    weights: Any = None
-
-
-def load(path: str | PathLike[str]) -> WeightCharacter:
-    """Load a ``.glb``/``.gltf`` character or a MakeHuman rig (its ``.mhskel``, with
-    ``base.obj`` and ``default_weights.mhw`` in the same folder; or that ``base.obj``)."""
-    if str(path).lower().endswith(".obj"):
-        from pathlib import Path
-
-        rigs = sorted(Path(path).parent.glob("*.mhskel"))
-        if rigs:
-            path = rigs[0]
-    name, v, f, skel, joints, w = _core.load_character_arrays(str(path))
-    return WeightCharacter(name, v, f, skel, joints, w)
-
-
-def _arrays(character: Any) -> tuple[np.ndarray, np.ndarray, Any, np.ndarray | None]:
-    holder = getattr(character, "mesh", character)
-    verts = getattr(holder, "vertices", None)
-    if verts is None:
-        verts = getattr(holder, "positions", None)
-    faces = getattr(holder, "faces", None)
-    skel = getattr(character, "skeleton", None)
-    if verts is None or faces is None or skel is None:
-        raise TypeError("character needs vertices (or positions), faces and skeleton attributes")
-    joints = getattr(character, "joint_positions", None)
-    if joints is None and getattr(character, "inverse_bind", None) is not None:
-        ib = np.asarray(character.inverse_bind, dtype=np.float64)
-        if ib.ndim == 3 and ib.shape[0] == len(skel):
-            joints = np.linalg.inv(ib)[:, :3, 3]
-    verts = np.ascontiguousarray(verts, dtype=np.float32)
-    faces = np.ascontiguousarray(faces, dtype=np.int64)
-    if joints is not None:
-        joints = np.ascontiguousarray(joints, dtype=np.float32)
-    return verts, faces, skel, joints
+    return load_character(path)
 
 
 def compute_weights(
-    character: Any,
+    character: _core.Character,
     method: str = "heat",
     max_influences: int = 4,
     threshold: float = 0.01,
     progress: Callable[[int, int], None] | None = None,
-) -> Any:
+) -> _core.Weights:
     """Skin weights of ``character`` by ``method``.
 
     Parameters
     ----------
-    character
-        See the module docstring.
+    character : dermis.Character
+        The joints are taken in its bind pose (its inverse bind matrices).
     method : str
         One of :data:`METHODS`.
     max_influences : int
@@ -115,17 +58,14 @@ def compute_weights(
     dermis.Weights
         ``.indices`` ``[n, K]`` int32 joint indices, ``.values`` ``[n, K]`` float32 summing to 1.
     """
-    verts, faces, skel, joints = _arrays(character)
-    return _core.compute_weights_arrays(
-        verts, faces, skel, method=method, max_influences=max_influences, threshold=threshold,
-        authored=getattr(character, "weights", None), progress=progress, joint_positions=joints,
-    )
+    return _core.compute_weights(character, method=method, max_influences=max_influences,
+                                 threshold=threshold, progress=progress)
 
 
 def weight_metrics(
-    character: Any,
-    weights: Any,
-    reference: Any = None,
+    character: _core.Character,
+    weights: _core.Weights,
+    reference: _core.Weights | None = None,
     method: str | None = None,
     max_influences: int = 4,
     joints: list[int] | None = None,
@@ -140,8 +80,5 @@ def weight_metrics(
     first), ``l1`` (mean per-vertex L1 error), ``dominant_agreement`` (in [0, 1]),
     ``positives`` and ``samples``. ``joints`` restricts the agreement to those joints.
     """
-    verts, faces, skel, jpos = _arrays(character)
-    return _core.weight_metrics_arrays(
-        verts, faces, skel, weights, reference=reference, method=method,
-        max_influences=max_influences, joints=joints, joint_positions=jpos,
-    )
+    return _core.weight_metrics(character, weights, reference=reference, method=method,
+                                max_influences=max_influences, joints=joints)

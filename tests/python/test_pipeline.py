@@ -243,3 +243,66 @@ def test_parse_frames():
     for bad in ("5", "a:b", "50:50", "200:300"):
         with pytest.raises(ValueError):
             pipeline.parse_frames(bad, 100)
+
+
+def test_animate_report_measures_what_was_made_with_the_users_map(tmp_path, data_dir):
+    """Regression: ``--report`` once retargeted again without the user's ``--map`` and failed on
+    a rig no preset matches. The report must measure the job that wrote the GLB: same map, same
+    frames, same animation."""
+    cesium = dermis.load_character(data_dir / "characters" / "cesiumman" / "CesiumMan.glb")
+    bvh = data_dir / "mocap" / "bvh" / "131_01.bvh"
+    motion = dermis.load_motion(bvh)
+    preset_map = dermis.retarget(motion, cesium).mapping
+    # The same character with joint names no preset knows.
+    names = [f"part{i:02d}" for i in range(len(cesium.skeleton))]
+    renamed = dermis.Character("renamed", cesium.vertices, cesium.faces,
+                               dermis.Skeleton(names, cesium.skeleton.parents, cesium.skeleton.rest_local),
+                               inverse_bind=cesium.inverse_bind, weights=cesium.weights)
+    char_path = tmp_path / "renamed.glb"
+    dermis.save_gltf(char_path, renamed)
+    with pytest.raises(dermis.RetargetError, match="matches no built-in rig"):
+        dermis.retarget(motion, dermis.load_character(char_path))
+    old_names = list(cesium.skeleton.names)
+    user_map = {names[old_names.index(c)]: m for c, m in preset_map.items()}
+    map_path = tmp_path / "map.json"
+    map_path.write_text(json.dumps(user_map))
+
+    out, report = tmp_path / "out.glb", tmp_path / "r" / "r.html"
+    proc = run_cli("animate", str(char_path), str(bvh), "--map", str(map_path), "--report", str(report),
+                   "--skinning", "lbs", "--frames", "0:40", "-o", str(out))
+    assert proc.returncode == 0, proc.stderr
+    for written in (out, report, report.with_suffix(".json"), report.with_suffix(".md")):
+        assert written.is_file(), written
+        assert str(written) in proc.stdout, f"{written} is not named in the summary"
+    rep = json.loads(report.with_suffix(".json").read_text())
+    entry = rep["characters"]["renamed"]["motions"]["motion"]
+    assert entry["map_source"] == "user"
+    assert entry["mapping"] == user_map
+    assert entry["frames"] == [0, 40, 1]
+    # The GLB's animation is the job's retargeted motion, frame for frame.
+    job = dermis.animate(dermis.load_character(char_path), motion, mapping=user_map, skinning="lbs", stop=40)
+    written_anim = dermis.load_character(out).animation
+    assert written_anim.num_frames == 40
+    np.testing.assert_allclose(written_anim.local_transforms(), job.motion.local_transforms(), atol=1e-5)
+    # And the report's measures are the evaluation of that job.
+    again = dermis.evaluate(dermis.load_character(char_path), job)
+    np.testing.assert_allclose(entry["skinning"]["lbs"]["volume_retention"], again["volume_retention"], rtol=1e-6)
+
+
+def test_animate_returns_every_artefact(data_dir):
+    cesium = dermis.load_character(data_dir / "characters" / "cesiumman" / "CesiumMan.glb")
+    motion = dermis.load_motion(data_dir / "mocap" / "bvh" / "131_01.bvh")
+    job = dermis.animate(cesium, motion, skinning="lbs", start=10, stop=30, step=5)
+    assert isinstance(job, dermis.Animated)
+    assert job.frames.tolist() == [10, 15, 20, 25]
+    assert job.posed.shape == (4, len(cesium.vertices), 3) and job.posed.dtype == np.float32
+    assert job.weight_method == "authored" and job.skinning == "lbs"
+    assert job.fps == pytest.approx(motion.fps / 5)
+    assert set(job.timings) == {"retarget", "weights", "skinning"}
+    # The posed vertices are LBS of the job's weights with the retargeted skinning transforms.
+    transforms = job.retargeted.skinning_transforms()[[10, 15, 20, 25]]
+    np.testing.assert_allclose(dermis.skin(cesium.vertices, job.weights, transforms, method="lbs"), job.posed, atol=1e-5)
+    with pytest.raises(dermis.InvalidInputError, match="selects no frame"):
+        dermis.animate(cesium, motion, start=5000)
+    with pytest.raises(ValueError, match="unknown weight method"):
+        dermis.animate(cesium, motion, weights="nope")

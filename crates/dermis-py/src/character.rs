@@ -8,13 +8,12 @@
 use dermis::character::{self, Character, Scene};
 use dermis::motion::Motion;
 use glam::Vec3;
-use numpy::ndarray::Array2;
 use numpy::{AllowTypeChange, IntoPyArray, PyArray2, PyArrayLike2, PyArrayLike3, PyArrayLike4, PyUntypedArrayMethods};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{array_to_mat4s, mat4s_to_array, to_py_err};
+use crate::convert::{array_to_mat4s, faces_array, faces_from, mat4s_to_array, point_frames, points_array, points_from, to_py_err, value_error, invalid};
+use crate::job::PyAnimated;
 use crate::motion::PyMotion;
 use crate::skeleton::{PySkeleton, PyWeights};
 
@@ -47,10 +46,6 @@ pub struct PyCharacter {
     pub animation: Option<character::Animation>,
 }
 
-fn vec3_array(v: &[Vec3]) -> Array2<f32> {
-    Array2::from_shape_vec((v.len(), 3), v.iter().flat_map(|p| p.to_array()).collect()).expect("n·3 values")
-}
-
 #[pymethods]
 impl PyCharacter {
     #[getter]
@@ -58,26 +53,97 @@ impl PyCharacter {
         self.inner.name.clone()
     }
 
+    /// Builds a character from arrays (see the class docs); ``joint_positions`` ``[J, 3]``
+    /// stands for a bind pose of pure translations when there are no inverse bind matrices.
+    #[new]
+    #[pyo3(signature = (name, vertices, faces, skeleton, inverse_bind=None, joint_positions=None, weights=None, normals=None, uvs=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        name: String,
+        vertices: &Bound<'_, PyAny>,
+        faces: &Bound<'_, PyAny>,
+        skeleton: &PySkeleton,
+        inverse_bind: Option<PyArrayLike3<'_, f64, AllowTypeChange>>,
+        joint_positions: Option<&Bound<'_, PyAny>>,
+        weights: Option<&PyWeights>,
+        normals: Option<&Bound<'_, PyAny>>,
+        uvs: Option<PyArrayLike2<'_, f32, AllowTypeChange>>,
+    ) -> PyResult<Self> {
+        let positions = points_from(vertices, "positions")?;
+        if let Some(i) = positions.iter().position(|p| !p.is_finite()) {
+            return Err(invalid(format!("positions[{i}]"), format!("{:?} is not finite", positions[i].to_array())));
+        }
+        let faces = faces_from(faces, positions.len())?;
+        let nj = skeleton.inner.len();
+        let inverse_bind = match (inverse_bind, joint_positions) {
+            (Some(_), Some(_)) => return Err(invalid("Character", "give inverse_bind or joint_positions, not both")),
+            (Some(ib), None) => {
+                let m = array_to_mat4s(ib.as_array(), "inverse_bind")?;
+                if m.len() != nj {
+                    return Err(invalid("inverse_bind", format!("{} matrices for {nj} joints", m.len())));
+                }
+                m
+            }
+            (None, Some(p)) => {
+                let p = points_from(p, "joint_positions")?;
+                if p.len() != nj {
+                    return Err(invalid("joint_positions", format!("{} positions for {nj} joints", p.len())));
+                }
+                p.iter().map(|q| glam::DMat4::from_translation(-q.as_dvec3())).collect()
+            }
+            (None, None) => skeleton.inner.rest_world().iter().map(|m| m.inverse()).collect(),
+        };
+        let normals = match normals {
+            Some(nr) => {
+                let nr = points_from(nr, "normals")?;
+                if nr.len() != positions.len() {
+                    return Err(invalid("normals", format!("{} normals for {} vertices", nr.len(), positions.len())));
+                }
+                nr
+            }
+            None => character::compute_normals(&positions, &faces),
+        };
+        let uvs = match uvs {
+            Some(u) if u.shape()[1] == 2 && u.shape()[0] == positions.len() => Some(u.as_array().rows().into_iter().map(|r| glam::Vec2::new(r[0], r[1])).collect()),
+            Some(u) => return Err(invalid("uvs", format!("expected shape [{}, 2], got {:?}", positions.len(), u.shape()))),
+            None => None,
+        };
+        if let Some(w) = weights {
+            w.inner.validate(nj).map_err(to_py_err)?;
+            if w.inner.num_vertices() != positions.len() {
+                return Err(invalid("weights", format!("weights for {} vertices, the mesh has {}", w.inner.num_vertices(), positions.len())));
+            }
+        }
+        let mesh = character::Mesh { positions, normals, uvs, faces };
+        let inner = Character { name, mesh, skeleton: skeleton.inner.clone(), inverse_bind, weights: weights.map(|w| w.inner.clone()) };
+        Ok(PyCharacter { inner, animation: None })
+    }
+
     #[getter]
     fn vertices<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
-        vec3_array(&self.inner.mesh.positions).into_pyarray(py)
+        points_array(py, &self.inner.mesh.positions)
     }
 
     #[getter]
     fn faces<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i32>> {
-        let f = &self.inner.mesh.faces;
-        Array2::from_shape_vec((f.len(), 3), f.iter().flatten().map(|&i| i as i32).collect()).expect("m·3").into_pyarray(py)
+        faces_array(py, &self.inner.mesh.faces)
     }
 
     #[getter]
     fn normals<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
-        vec3_array(&self.inner.mesh.normals).into_pyarray(py)
+        points_array(py, &self.inner.mesh.normals)
+    }
+
+    /// ``[J, 3]`` float32 joint positions in the bind pose (the space of the mesh).
+    #[getter]
+    fn joint_positions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
+        points_array(py, &dermis::weights::bind_positions(&self.inner))
     }
 
     #[getter]
     fn uvs<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f32>>> {
         self.inner.mesh.uvs.as_ref().map(|u| {
-            Array2::from_shape_vec((u.len(), 2), u.iter().flat_map(|t| t.to_array()).collect()).expect("n·2").into_pyarray(py)
+            numpy::ndarray::Array2::from_shape_vec((u.len(), 2), u.iter().flat_map(|t| t.to_array()).collect()).expect("n·2").into_pyarray(py)
         })
     }
 
@@ -155,7 +221,7 @@ fn animation_arg(obj: &Bound<'_, PyAny>, fps: Option<f64>, c: &Character) -> PyR
     if let Ok(m) = obj.downcast::<PyMotion>() {
         let m = &m.get().inner;
         if m.skeleton.names != c.skeleton.names || m.skeleton.parents != c.skeleton.parents {
-            return Err(PyValueError::new_err(format!(
+            return Err(value_error(format!(
                 "animation: the motion's skeleton ({} joints, first '{}') is not the character's ({} joints, first '{}'); retarget it first (dermis.retarget(motion, character).motion)",
                 m.skeleton.len(),
                 m.skeleton.names.first().map_or("", String::as_str),
@@ -166,23 +232,23 @@ fn animation_arg(obj: &Bound<'_, PyAny>, fps: Option<f64>, c: &Character) -> PyR
         return Ok(Motion { skeleton: c.skeleton.clone(), fps: m.fps, local: m.local.clone() });
     }
     let (local_obj, fps) = if let Ok(d) = obj.downcast::<PyDict>() {
-        let local = d.get_item("local")?.ok_or_else(|| PyValueError::new_err("animation dict needs 'local' ([F, J, 4, 4])"))?;
+        let local = d.get_item("local")?.ok_or_else(|| value_error("animation dict needs 'local' ([F, J, 4, 4])"))?;
         let fps = match d.get_item("fps")? {
             Some(f) => f.extract::<f64>()?,
-            None => fps.ok_or_else(|| PyValueError::new_err("animation dict needs 'fps'"))?,
+            None => fps.ok_or_else(|| value_error("animation dict needs 'fps'"))?,
         };
         (local, fps)
     } else {
-        (obj.clone(), fps.ok_or_else(|| PyValueError::new_err("save_gltf: an animation array needs fps="))?)
+        (obj.clone(), fps.ok_or_else(|| value_error("save_gltf: an animation array needs fps="))?)
     };
     let local: PyArrayLike4<'_, f64, AllowTypeChange> = local_obj.extract()?;
     let shape = local.shape().to_vec();
     let nj = c.skeleton.len();
     if shape[1] != nj || shape[2] != 4 || shape[3] != 4 {
-        return Err(PyValueError::new_err(format!("animation: expected [F, {nj}, 4, 4] local transforms, got {shape:?}")));
+        return Err(value_error(format!("animation: expected [F, {nj}, 4, 4] local transforms, got {shape:?}")));
     }
     let arr = local.as_array();
-    let flat = arr.into_shape_with_order((shape[0] * nj, 4, 4)).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let flat = arr.into_shape_with_order((shape[0] * nj, 4, 4)).map_err(|e| value_error(e.to_string()))?;
     let local = array_to_mat4s(flat, "animation")?;
     Ok(Motion { skeleton: c.skeleton.clone(), fps, local })
 }
@@ -209,13 +275,14 @@ fn save_gltf(py: Python<'_>, path: std::path::PathBuf, character: &PyCharacter, 
     py.allow_threads(|| character::write_glb(&path, &character.inner, w, motion.as_ref())).map_err(to_py_err)
 }
 
-fn frames_arg(frames: &PyArrayLike3<'_, f32, AllowTypeChange>) -> PyResult<(Vec<Vec3>, usize)> {
-    let s = frames.shape();
-    if s[2] != 3 {
-        return Err(PyValueError::new_err(format!("frames: expected [F, n, 3], got {s:?}")));
+/// Posed frames: an ``Animated`` (its skinned frames, read in place) or an ``[F, n, 3]`` array.
+fn frames_arg(frames: &Bound<'_, PyAny>) -> PyResult<(Vec<Vec3>, usize)> {
+    if let Ok(a) = frames.downcast::<PyAnimated>() {
+        let a = &a.get().inner;
+        let n = a.posed.len().checked_div(a.num_frames()).unwrap_or(0);
+        return Ok((a.posed.iter().map(|p| Vec3::from_array(*p)).collect(), n));
     }
-    let data: Vec<f32> = frames.as_array().iter().copied().collect();
-    Ok((data.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect(), s[1]))
+    point_frames(frames, "frames")
 }
 
 /// Writes a baked vertex animation as GLB morph targets (for short clips).
@@ -226,13 +293,13 @@ fn frames_arg(frames: &PyArrayLike3<'_, f32, AllowTypeChange>) -> PyResult<(Vec<
 /// character : Character
 ///     Gives the base mesh (faces, normals, UVs).
 /// frames : array_like
-///     ``[F, n, 3]`` float32 deformed positions.
+///     ``[F, n, 3]`` float32 deformed positions, or an ``Animated``.
 /// fps : float
 #[pyfunction]
-fn save_gltf_morph(py: Python<'_>, path: std::path::PathBuf, character: &PyCharacter, frames: PyArrayLike3<'_, f32, AllowTypeChange>, fps: f64) -> PyResult<()> {
-    let (pts, n) = frames_arg(&frames)?;
+fn save_gltf_morph(py: Python<'_>, path: std::path::PathBuf, character: &PyCharacter, frames: &Bound<'_, PyAny>, fps: f64) -> PyResult<()> {
+    let (pts, n) = frames_arg(frames)?;
     if n != character.inner.mesh.positions.len() {
-        return Err(PyValueError::new_err(format!("frames have {n} vertices, the character {}", character.inner.mesh.positions.len())));
+        return Err(value_error(format!("frames have {n} vertices, the character {}", character.inner.mesh.positions.len())));
     }
     py.allow_threads(|| character::write_glb_morph(&path, &character.inner.mesh, &pts, fps)).map_err(to_py_err)
 }
@@ -243,45 +310,31 @@ fn save_gltf_morph(py: Python<'_>, path: std::path::PathBuf, character: &PyChara
 /// ----------
 /// path : str or os.PathLike
 /// frames : array_like
-///     ``[F, n, 3]`` float32 positions per frame.
+///     ``[F, n, 3]`` float32 positions per frame, or an ``Animated``.
 /// fps : float
 #[pyfunction]
-fn save_mdd(py: Python<'_>, path: std::path::PathBuf, frames: PyArrayLike3<'_, f32, AllowTypeChange>, fps: f64) -> PyResult<()> {
-    let (pts, n) = frames_arg(&frames)?;
+fn save_mdd(py: Python<'_>, path: std::path::PathBuf, frames: &Bound<'_, PyAny>, fps: f64) -> PyResult<()> {
+    let (pts, n) = frames_arg(frames)?;
     py.allow_threads(|| character::write_mdd(&path, &pts, n, fps)).map_err(to_py_err)
 }
 
-fn mesh_args(vertices: &PyArrayLike2<'_, f32, AllowTypeChange>, faces: &PyArrayLike2<'_, i64, AllowTypeChange>) -> PyResult<(Vec<Vec3>, Vec<[u32; 3]>)> {
-    if vertices.shape()[1] != 3 || faces.shape()[1] != 3 {
-        return Err(PyValueError::new_err(format!("expected vertices [n, 3] and faces [m, 3], got {:?} and {:?}", vertices.shape(), faces.shape())));
-    }
-    let v: Vec<f32> = vertices.as_array().iter().copied().collect();
-    let mut f = Vec::with_capacity(faces.shape()[0]);
-    for (i, row) in faces.as_array().outer_iter().enumerate() {
-        let mut t = [0u32; 3];
-        for c in 0..3 {
-            let x = row[c];
-            if x < 0 || x > u32::MAX as i64 {
-                return Err(PyValueError::new_err(format!("faces[{i}, {c}] = {x} is not a vertex index")));
-            }
-            t[c] = x as u32;
-        }
-        f.push(t);
-    }
-    Ok((v.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect(), f))
+fn mesh_args(vertices: &Bound<'_, PyAny>, faces: &Bound<'_, PyAny>) -> PyResult<(Vec<Vec3>, Vec<[u32; 3]>)> {
+    let v = points_from(vertices, "vertices")?;
+    let f = faces_from(faces, v.len())?;
+    Ok((v, f))
 }
 
 /// Writes one frame as Wavefront OBJ. ``vertices`` ``[n, 3]``, ``faces`` ``[m, 3]``.
 #[pyfunction]
-fn save_obj(path: std::path::PathBuf, vertices: PyArrayLike2<'_, f32, AllowTypeChange>, faces: PyArrayLike2<'_, i64, AllowTypeChange>) -> PyResult<()> {
-    let (v, f) = mesh_args(&vertices, &faces)?;
+fn save_obj(path: std::path::PathBuf, vertices: &Bound<'_, PyAny>, faces: &Bound<'_, PyAny>) -> PyResult<()> {
+    let (v, f) = mesh_args(vertices, faces)?;
     character::write_obj(&path, &v, &f).map_err(to_py_err)
 }
 
 /// Writes one frame as binary PLY. ``vertices`` ``[n, 3]``, ``faces`` ``[m, 3]``.
 #[pyfunction]
-fn save_ply(path: std::path::PathBuf, vertices: PyArrayLike2<'_, f32, AllowTypeChange>, faces: PyArrayLike2<'_, i64, AllowTypeChange>) -> PyResult<()> {
-    let (v, f) = mesh_args(&vertices, &faces)?;
+fn save_ply(path: std::path::PathBuf, vertices: &Bound<'_, PyAny>, faces: &Bound<'_, PyAny>) -> PyResult<()> {
+    let (v, f) = mesh_args(vertices, faces)?;
     character::write_ply(&path, &v, &f).map_err(to_py_err)
 }
 

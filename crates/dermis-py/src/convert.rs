@@ -1,52 +1,158 @@
-//! Conversions shared by every binding: core errors to Python exceptions, glam matrices to
-//! and from numpy arrays.
+//! The one conversion layer between numpy arrays and the core's plain data: points, faces,
+//! matrix frames, in and out. Every binding goes through these functions, so a shape or a
+//! dtype is checked in one place and every error reads the same.
+//!
+//! - **Points** `[n, 3]`: float32 in (any real dtype is converted once); a C-contiguous
+//!   float32 array is read in place, without a copy ([`Points::as_slice`]). Out: float32.
+//! - **Faces** `[m, 3]`: any integer dtype in, converted once to `u32` with every index
+//!   checked against the vertex count; out: int32.
+//! - **Matrix frames** `[F, J, 4, 4]` or `[J, 4, 4]`: float64, row-major `m[.., row, col]`
+//!   acting on column vectors (numpy's reading), to and from glam's column-major matrices.
 
-use glam::DMat4;
-use numpy::ndarray::{Array3, ArrayView3};
-use pyo3::exceptions::{PyOSError, PyValueError};
-use pyo3::PyErr;
+use std::borrow::Cow;
 
-/// Core error → Python exception, message intact.
-pub fn to_py_err(err: dermis::Error) -> PyErr {
-    match err {
-        dermis::Error::Io { .. } => PyOSError::new_err(err.to_string()),
-        _ => PyValueError::new_err(err.to_string()),
+use glam::{DMat4, Vec3};
+use numpy::ndarray::{Array2, Array3, Array4, ArrayView3};
+use numpy::{AllowTypeChange, IntoPyArray, PyArray2, PyArrayLike2, PyArrayLike3, PyArrayLikeDyn, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+
+pub use crate::errors::{invalid, to_py_err, value_error};
+
+/// `[n, 3]` points from any array-like, float32, read in place when the layout allows.
+pub struct Points<'py> {
+    array: PyArrayLike2<'py, f32, AllowTypeChange>,
+}
+
+impl<'py> Points<'py> {
+    /// Checks the shape `[n, 3]`; `what` names the argument in errors.
+    pub fn extract(obj: &Bound<'py, PyAny>, what: &str) -> PyResult<Self> {
+        let array: PyArrayLike2<'py, f32, AllowTypeChange> = obj.extract().map_err(|_| invalid(what, "expected an [n, 3] array of numbers"))?;
+        Self::new(array, what)
     }
+
+    /// Wraps an already-extracted array, checking the shape.
+    pub fn new(array: PyArrayLike2<'py, f32, AllowTypeChange>, what: &str) -> PyResult<Self> {
+        if array.shape()[1] != 3 {
+            return Err(invalid(what, format!("expected shape [n, 3], got {:?}", array.shape())));
+        }
+        Ok(Points { array })
+    }
+
+    /// The points as `[[f32; 3]]`: borrowed when the array is C-contiguous, else copied once.
+    pub fn as_slice(&self) -> Cow<'_, [[f32; 3]]> {
+        match self.array.as_slice() {
+            Ok(flat) => Cow::Borrowed(bytemuck::cast_slice(flat)),
+            Err(_) => Cow::Owned(self.array.as_array().rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect()),
+        }
+    }
+
+    /// The points as glam vectors (a copy).
+    pub fn to_vec3(&self) -> Vec<Vec3> {
+        self.as_slice().iter().map(|p| Vec3::from_array(*p)).collect()
+    }
+}
+
+/// `[n, 3]` points from any array-like, as glam vectors.
+pub fn points_from(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<Vec3>> {
+    Ok(Points::extract(obj, what)?.to_vec3())
+}
+
+/// `[n, 3]` float32 array of points.
+pub fn points_array<'py, P: Copy + Into<[f32; 3]>>(py: Python<'py>, points: &[P]) -> Bound<'py, PyArray2<f32>> {
+    let flat: Vec<f32> = points.iter().flat_map(|&p| p.into()).collect();
+    Array2::from_shape_vec((points.len(), 3), flat).expect("n·3 values").into_pyarray(py)
+}
+
+/// `[F, n, 3]` point frames from any array-like → `[F·n]` frame-major points and `n`.
+pub fn point_frames(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<(Vec<Vec3>, usize)> {
+    let array: PyArrayLike3<'_, f32, AllowTypeChange> = obj.extract().map_err(|_| invalid(what, "expected an [F, n, 3] array of numbers"))?;
+    let s = array.shape();
+    if s[2] != 3 {
+        return Err(invalid(what, format!("expected shape [F, n, 3], got {s:?}")));
+    }
+    let n = s[1];
+    let points = match array.as_slice() {
+        Ok(flat) => flat.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect(),
+        Err(_) => array.as_array().iter().copied().collect::<Vec<f32>>().chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect(),
+    };
+    Ok((points, n))
+}
+
+/// `[m, 3]` faces from any integer array-like, each index checked `< num_vertices`.
+pub fn faces_from(obj: &Bound<'_, PyAny>, num_vertices: usize) -> PyResult<Vec<[u32; 3]>> {
+    let array: PyArrayLike2<'_, i64, AllowTypeChange> = obj.extract().map_err(|_| invalid("faces", "expected an [m, 3] array of integers"))?;
+    if array.shape()[1] != 3 {
+        return Err(invalid("faces", format!("expected shape [m, 3], got {:?}", array.shape())));
+    }
+    let mut out = Vec::with_capacity(array.shape()[0]);
+    for (f, row) in array.as_array().rows().into_iter().enumerate() {
+        let mut face = [0u32; 3];
+        for c in 0..3 {
+            let v = row[c];
+            if v < 0 || v as u64 >= num_vertices as u64 {
+                return Err(invalid(format!("faces[{f}, {c}]"), format!("{v} is not a vertex index (there are {num_vertices})")));
+            }
+            face[c] = v as u32;
+        }
+        out.push(face);
+    }
+    Ok(out)
+}
+
+/// `[m, 3]` int32 array of faces.
+pub fn faces_array<'py>(py: Python<'py>, faces: &[[u32; 3]]) -> Bound<'py, PyArray2<i32>> {
+    let flat: Vec<i32> = faces.iter().flatten().map(|&i| i as i32).collect();
+    Array2::from_shape_vec((faces.len(), 3), flat).expect("m·3 values").into_pyarray(py)
+}
+
+/// Row-major 16 values `m[row, col]` → glam's column-major matrix.
+fn from_row_major(m: &[f64]) -> DMat4 {
+    DMat4::from_cols_array(&[m[0], m[4], m[8], m[12], m[1], m[5], m[9], m[13], m[2], m[6], m[10], m[14], m[3], m[7], m[11], m[15]])
+}
+
+/// glam's matrix → row-major 16 values.
+fn to_row_major(m: &DMat4) -> [f64; 16] {
+    m.transpose().to_cols_array()
 }
 
 /// `[N]` matrices → `[N, 4, 4]` row-major array (numpy's `m[i, row, col]`).
 pub fn mat4s_to_array(mats: &[DMat4]) -> Array3<f64> {
-    let mut out = Array3::<f64>::zeros((mats.len(), 4, 4));
-    for (i, m) in mats.iter().enumerate() {
-        let cols = m.to_cols_array_2d();
-        for (c, col) in cols.iter().enumerate() {
-            for (r, &x) in col.iter().enumerate() {
-                out[[i, r, c]] = x;
-            }
-        }
-    }
-    out
+    let flat: Vec<f64> = mats.iter().flat_map(to_row_major).collect();
+    Array3::from_shape_vec((mats.len(), 4, 4), flat).expect("N·16 values")
+}
+
+/// `[F·J]` frame-major matrices → `[F, J, 4, 4]` row-major array.
+pub fn mat4s_to_array4(mats: &[DMat4], frames: usize, joints: usize) -> Array4<f64> {
+    let flat: Vec<f64> = mats.iter().flat_map(to_row_major).collect();
+    Array4::from_shape_vec((frames, joints, 4, 4), flat).expect("F·J·16 values")
 }
 
 /// `[N, 4, 4]` row-major array → matrices; errors name the first non-finite element.
-#[allow(dead_code)] // for bindings that take transforms from Python
-pub fn array_to_mat4s(array: ArrayView3<'_, f64>, what: &str) -> Result<Vec<DMat4>, PyErr> {
+pub fn array_to_mat4s(array: ArrayView3<'_, f64>, what: &str) -> PyResult<Vec<DMat4>> {
     let shape = array.shape();
     if shape[1] != 4 || shape[2] != 4 {
-        return Err(PyValueError::new_err(format!("{what}: expected shape [N, 4, 4], got {shape:?}")));
+        return Err(invalid(what, format!("expected shape [N, 4, 4], got {shape:?}")));
     }
-    let mut mats = Vec::with_capacity(shape[0]);
-    for i in 0..shape[0] {
-        let mut cols = [[0.0f64; 4]; 4];
-        for (c, col) in cols.iter_mut().enumerate() {
-            for (r, x) in col.iter_mut().enumerate() {
-                *x = array[[i, r, c]];
-                if !x.is_finite() {
-                    return Err(PyValueError::new_err(format!("{what}[{i}, {r}, {c}] = {x} is not finite")));
-                }
-            }
-        }
-        mats.push(DMat4::from_cols_array_2d(&cols));
+    if let Some((i, x)) = array.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+        let (m, r, c) = (i / 16, i % 16 / 4, i % 4);
+        return Err(invalid(format!("{what}[{m}, {r}, {c}]"), format!("{x} is not finite")));
     }
-    Ok(mats)
+    let flat: Vec<f64> = array.iter().copied().collect();
+    Ok(flat.chunks_exact(16).map(from_row_major).collect())
+}
+
+/// `[F, J, 4, 4]` or `[J, 4, 4]` (one frame) row-major float64 → `[F·J]` frame-major matrices
+/// and `F`; `J` must equal `joints`.
+pub fn matrix_frames(array: &PyArrayLikeDyn<'_, f64, AllowTypeChange>, joints: usize, what: &str) -> PyResult<(Vec<DMat4>, usize)> {
+    let shape = array.shape().to_vec();
+    let frames = match shape.as_slice() {
+        [j, 4, 4] if *j == joints => 1,
+        [f, j, 4, 4] if *j == joints => *f,
+        _ => return Err(invalid(what, format!("expected shape [F, {joints}, 4, 4] or [{joints}, 4, 4], got {shape:?}"))),
+    };
+    let flat: Vec<f64> = array.as_array().iter().copied().collect();
+    if let Some(i) = flat.iter().position(|x| !x.is_finite()) {
+        return Err(invalid(format!("{what}[frame {}, joint {}]", i / 16 / joints, i / 16 % joints), format!("{} is not finite", flat[i])));
+    }
+    Ok((flat.chunks_exact(16).map(from_row_major).collect(), frames))
 }

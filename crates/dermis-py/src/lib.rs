@@ -1,14 +1,17 @@
 //! `dermis._core`: thin PyO3 bindings over the dermis core.
 //!
-//! Each file binds one area of the core and exposes `register(module)`. Arrays cross as numpy
-//! arrays (float64 for kinematics, float32 for meshes and skinning, int32 for indices); core
-//! errors become Python exceptions with the message intact (`ValueError` for bad input,
-//! `OSError` for I/O).
+//! Each file binds one area of the core and exposes `register(module)`; no file holds logic of
+//! its own. Arrays cross through one conversion layer ([`convert`]: float64 for kinematics,
+//! float32 for meshes and skinning, int32 for indices, read in place where the layout allows);
+//! core errors become the exception of their kind ([`errors`]: `dermis.Error` and below it
+//! `ParseError`, `InvalidInputError`, `RetargetError`, `IoError`/`NotFoundError`).
 
 use pyo3::prelude::*;
 
 mod character;
 mod convert;
+mod errors;
+mod job;
 mod motion;
 mod metrics;
 mod skeleton;
@@ -20,6 +23,7 @@ mod weights;
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    errors::register(m)?;
     skeleton::register(m)?;
     motion::register(m)?;
     metrics::register(m)?;
@@ -28,5 +32,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     skinning::register(m)?;
     character::register(m)?;
     weights::register(m)?;
+    job::register(m)?;
     Ok(())
 }

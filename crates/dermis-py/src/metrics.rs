@@ -6,77 +6,29 @@ use dermis::metrics::{
     JointSpec, ReportOptions,
 };
 use dermis::skeleton::Skeleton;
-use glam::{DMat4, Vec3};
+use glam::Vec3;
 use numpy::ndarray::{Array1, Array2};
 use numpy::{AllowTypeChange, IntoPyArray, PyArrayLike2, PyArrayLikeDyn, PyUntypedArrayMethods};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString, PyTuple};
 
-use crate::convert::to_py_err;
+use crate::convert::{faces_array, faces_from, matrix_frames, points_array, to_py_err, value_error, Points};
 use crate::skeleton::{PySkeleton, PyWeights};
-
-/// `[n, 3]` array-like → points.
-fn points(array: &PyArrayLike2<'_, f32, AllowTypeChange>, what: &str) -> PyResult<Vec<Vec3>> {
-    if array.shape()[1] != 3 {
-        return Err(PyValueError::new_err(format!("{what}: expected shape [n, 3], got {:?}", array.shape())));
-    }
-    Ok(array.as_array().rows().into_iter().map(|r| Vec3::new(r[0], r[1], r[2])).collect())
-}
-
-/// `[m, 3]` integer array-like → faces (range checked against the mesh by the core).
-fn faces_from(array: &PyArrayLike2<'_, i64, AllowTypeChange>) -> PyResult<Vec<[u32; 3]>> {
-    if array.shape()[1] != 3 {
-        return Err(PyValueError::new_err(format!("faces: expected shape [m, 3], got {:?}", array.shape())));
-    }
-    let mut out = Vec::with_capacity(array.shape()[0]);
-    for (f, row) in array.as_array().rows().into_iter().enumerate() {
-        let mut face = [0u32; 3];
-        for c in 0..3 {
-            let v = row[c];
-            if v < 0 || v > u32::MAX as i64 {
-                return Err(PyValueError::new_err(format!("faces[{f}, {c}] = {v} is not a vertex index")));
-            }
-            face[c] = v as u32;
-        }
-        out.push(face);
-    }
-    Ok(out)
-}
-
-/// `[F, N, 4, 4]` or `[N, 4, 4]` row-major float64 → `[F · N]` glam matrices and `F`.
-fn transforms(array: &PyArrayLikeDyn<'_, f64, AllowTypeChange>, n: usize, what: &str) -> PyResult<(Vec<DMat4>, usize)> {
-    let shape = array.shape().to_vec();
-    let frames = match shape.as_slice() {
-        [j, 4, 4] if *j == n => 1,
-        [f, j, 4, 4] if *j == n => *f,
-        _ => return Err(PyValueError::new_err(format!("{what}: expected shape [F, {n}, 4, 4] or [{n}, 4, 4], got {shape:?}"))),
-    };
-    let flat: Vec<f64> = array.as_array().iter().copied().collect();
-    let mats = flat
-        .chunks_exact(16)
-        .map(|m| {
-            // Row-major m[row, col] → glam's columns.
-            DMat4::from_cols_array(&[m[0], m[4], m[8], m[12], m[1], m[5], m[9], m[13], m[2], m[6], m[10], m[14], m[3], m[7], m[11], m[15]])
-        })
-        .collect();
-    Ok((mats, frames))
-}
 
 /// Resolves a joint reference (name or index) to an index.
 fn joint_index(skeleton: &Skeleton, item: &Bound<'_, PyAny>) -> PyResult<usize> {
     if let Ok(name) = item.extract::<String>() {
-        return skeleton.index_of(&name).ok_or_else(|| PyValueError::new_err(format!("joints: no joint named '{name}'")));
+        return skeleton.index_of(&name).ok_or_else(|| value_error(format!("joints: no joint named '{name}'")));
     }
-    let j: i64 = item.extract().map_err(|_| PyValueError::new_err("joints: a joint is given by name (str) or index (int)"))?;
+    let j: i64 = item.extract().map_err(|_| value_error("joints: a joint is given by name (str) or index (int)"))?;
     if j < 0 || j as usize >= skeleton.len() {
-        return Err(PyValueError::new_err(format!("joints: index {j} out of range (the skeleton has {})", skeleton.len())));
+        return Err(value_error(format!("joints: index {j} out of range (the skeleton has {})", skeleton.len())));
     }
     Ok(j as usize)
 }
 
 /// `joints=` → the joints to measure (see the docstring of `deformation_metrics`).
-fn joint_specs(skeleton: &Skeleton, weights: &dermis::weights::Weights, joints: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<JointSpec>> {
+pub(crate) fn joint_specs(skeleton: &Skeleton, weights: &dermis::weights::Weights, joints: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<JointSpec>> {
     let all = || -> PyResult<Vec<JointSpec>> {
         let regions = joint_regions(weights, skeleton).map_err(to_py_err)?;
         Ok(regions
@@ -92,7 +44,7 @@ fn joint_specs(skeleton: &Skeleton, weights: &dermis::weights::Weights, joints: 
         return match s.to_str()? {
             "all" => all(),
             "interest" => Ok(joints_of_interest(skeleton).iter().map(JointSpec::from).collect()),
-            other => Err(PyValueError::new_err(format!("joints: '{other}' is not 'all', 'interest' or a list"))),
+            other => Err(value_error(format!("joints: '{other}' is not 'all', 'interest' or a list"))),
         };
     }
     let mut specs = Vec::new();
@@ -100,13 +52,13 @@ fn joint_specs(skeleton: &Skeleton, weights: &dermis::weights::Weights, joints: 
         let item = item?;
         if let Ok(pair) = item.downcast::<PyTuple>() {
             if pair.len() != 2 {
-                return Err(PyValueError::new_err("joints: a pair is (parent, child)"));
+                return Err(value_error("joints: a pair is (parent, child)"));
             }
             let (p, c) = (joint_index(skeleton, &pair.get_item(0)?)?, joint_index(skeleton, &pair.get_item(1)?)?);
             specs.push(JointSpec { label: skeleton.names[c].clone(), parent: p, child: c });
         } else {
             let c = joint_index(skeleton, &item)?;
-            let p = skeleton.parents[c].ok_or_else(|| PyValueError::new_err(format!("joints: '{}' is a root and has no parent bone", skeleton.names[c])))?;
+            let p = skeleton.parents[c].ok_or_else(|| value_error(format!("joints: '{}' is a root and has no parent bone", skeleton.names[c])))?;
             specs.push(JointSpec { label: skeleton.names[c].clone(), parent: p, child: c });
         }
     }
@@ -164,7 +116,7 @@ fn joint_specs(skeleton: &Skeleton, weights: &dermis::weights::Weights, joints: 
 fn deformation_metrics<'py>(
     py: Python<'py>,
     rest_vertices: PyArrayLike2<'py, f32, AllowTypeChange>,
-    faces: PyArrayLike2<'py, i64, AllowTypeChange>,
+    faces: &Bound<'py, PyAny>,
     weights: &PyWeights,
     skeleton: &PySkeleton,
     posed_vertices: PyArrayLikeDyn<'py, f32, AllowTypeChange>,
@@ -176,27 +128,27 @@ fn deformation_metrics<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let skel = &skeleton.inner;
     let nj = skel.len();
-    let rest = points(&rest_vertices, "rest_vertices")?;
-    let faces = faces_from(&faces)?;
+    let rest = Points::new(rest_vertices, "rest_vertices")?.to_vec3();
+    let faces = faces_from(&faces, rest.len())?;
     let n = rest.len();
     let shape = posed_vertices.shape().to_vec();
     let frames = match shape.as_slice() {
         [nn, 3] if *nn == n => 1,
         [f, nn, 3] if *nn == n => *f,
-        _ => return Err(PyValueError::new_err(format!("posed_vertices: expected shape [F, {n}, 3] or [{n}, 3], got {shape:?}"))),
+        _ => return Err(value_error(format!("posed_vertices: expected shape [F, {n}, 3] or [{n}, 3], got {shape:?}"))),
     };
     let flat: Vec<f32> = posed_vertices.as_array().iter().copied().collect();
     let posed: Vec<Vec3> = flat.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect();
-    let (world, tf) = transforms(&posed_joint_transforms, nj, "posed_joint_transforms")?;
+    let (world, tf) = matrix_frames(&posed_joint_transforms, nj, "posed_joint_transforms")?;
     if tf != frames {
-        return Err(PyValueError::new_err(format!("posed_joint_transforms has {tf} frames, posed_vertices {frames}")));
+        return Err(value_error(format!("posed_joint_transforms has {tf} frames, posed_vertices {frames}")));
     }
     let bind = match &bind_transforms {
         None => skel.rest_world(),
         Some(b) => {
-            let (m, f) = transforms(b, nj, "bind_transforms")?;
+            let (m, f) = matrix_frames(b, nj, "bind_transforms")?;
             if f != 1 || b.shape().len() != 3 {
-                return Err(PyValueError::new_err(format!("bind_transforms: expected shape [{nj}, 4, 4]")));
+                return Err(value_error(format!("bind_transforms: expected shape [{nj}, 4, 4]")));
             }
             m
         }
@@ -205,7 +157,7 @@ fn deformation_metrics<'py>(
         "joints" => Intersections::Joints,
         "all" => Intersections::All,
         "none" => Intersections::None,
-        other => return Err(PyValueError::new_err(format!("intersections: '{other}' is not 'joints', 'all' or 'none'"))),
+        other => return Err(value_error(format!("intersections: '{other}' is not 'joints', 'all' or 'none'"))),
     };
     let specs = joint_specs(skel, &weights.inner, joints)?;
     let w = &weights.inner;
@@ -218,7 +170,7 @@ fn deformation_metrics<'py>(
     report_to_dict(py, &report)
 }
 
-fn report_to_dict<'py>(py: Python<'py>, r: &DeformationReport) -> PyResult<Bound<'py, PyDict>> {
+pub(crate) fn report_to_dict<'py>(py: Python<'py>, r: &DeformationReport) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
     let q = r.joints.len();
     let f = r.mesh.len();
@@ -282,12 +234,9 @@ fn report_to_dict<'py>(py: Python<'py>, r: &DeformationReport) -> PyResult<Bound
 fn py_two_bone_cylinder(py: Python<'_>, length: f32, radius: f32, rings: usize, sectors: usize, blend_width: f32) -> PyResult<Bound<'_, PyDict>> {
     let c = two_bone_cylinder(&CylinderSpec { length, radius, rings, sectors, blend_width }).map_err(to_py_err)?;
     let out = PyDict::new(py);
-    let n = c.mesh.positions.len();
-    let flat3 = |v: &[Vec3]| Array2::from_shape_vec((n, 3), v.iter().flat_map(|p| p.to_array()).collect()).expect("[n, 3]").into_pyarray(py);
-    out.set_item("vertices", flat3(&c.mesh.positions))?;
-    out.set_item("normals", flat3(&c.mesh.normals))?;
-    let faces: Vec<i32> = c.mesh.faces.iter().flat_map(|f| f.map(|v| v as i32)).collect();
-    out.set_item("faces", Array2::from_shape_vec((c.mesh.faces.len(), 3), faces).expect("[m, 3]").into_pyarray(py))?;
+    out.set_item("vertices", points_array(py, &c.mesh.positions))?;
+    out.set_item("normals", points_array(py, &c.mesh.normals))?;
+    out.set_item("faces", faces_array(py, &c.mesh.faces))?;
     out.set_item("weights", Py::new(py, PyWeights { inner: c.weights })?)?;
     out.set_item("skeleton", Py::new(py, PySkeleton { inner: c.skeleton })?)?;
     Ok(out)

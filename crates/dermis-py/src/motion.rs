@@ -3,23 +3,12 @@
 use dermis::motion::bvh::{write_bvh, write_bvh_string, BvhLayout};
 use dermis::motion::{acclaim_to_bvh, read_acclaim, read_bvh, AcclaimOptions, Motion};
 use glam::DMat4;
-use numpy::ndarray::{Array3, Array4};
+use numpy::ndarray::Array3;
 use numpy::{AllowTypeChange, IntoPyArray, PyArray3, PyArray4, PyArrayLike4, PyUntypedArrayMethods};
-use pyo3::exceptions::{PyFileNotFoundError, PyValueError};
 use pyo3::prelude::*;
 
-use crate::convert::to_py_err;
+use crate::convert::{mat4s_to_array4 as mats_to_array4, to_py_err, value_error};
 use crate::skeleton::PySkeleton;
-
-/// Core error → Python exception; a missing file is `FileNotFoundError`.
-fn motion_err(err: dermis::Error) -> PyErr {
-    if let dermis::Error::Io { source, .. } = &err {
-        if source.kind() == std::io::ErrorKind::NotFound {
-            return PyFileNotFoundError::new_err(err.to_string());
-        }
-    }
-    to_py_err(err)
-}
 
 /// A skeleton and its animation: per-frame local transforms of every joint.
 ///
@@ -47,22 +36,6 @@ pub struct PyMotion {
     acclaim_units: Option<(f64, f64)>,
 }
 
-/// `[F·J]` matrices → `[F, J, 4, 4]` row-major.
-pub(crate) fn mats_to_array4(mats: &[DMat4], frames: usize, joints: usize) -> Array4<f64> {
-    let mut out = Array4::<f64>::zeros((frames, joints, 4, 4));
-    let slice = out.as_slice_mut().expect("a fresh array is contiguous");
-    for (i, m) in mats.iter().enumerate() {
-        let dst = &mut slice[i * 16..(i + 1) * 16];
-        let cols = m.to_cols_array();
-        for r in 0..4 {
-            for c in 0..4 {
-                dst[r * 4 + c] = cols[c * 4 + r];
-            }
-        }
-    }
-    out
-}
-
 impl PyMotion {
     pub(crate) fn wrap(inner: Motion, layout: Option<BvhLayout>, warnings: Vec<String>) -> Self {
         PyMotion { inner, layout, warnings, acclaim_units: None }
@@ -76,7 +49,7 @@ impl PyMotion {
         let shape = local_transforms.shape().to_vec();
         let j = skeleton.inner.len();
         if shape[1] != j || shape[2] != 4 || shape[3] != 4 {
-            return Err(PyValueError::new_err(format!("Motion: local_transforms must have shape [F, {j}, 4, 4] for a {j}-joint skeleton, got {shape:?}")));
+            return Err(value_error(format!("Motion: local_transforms must have shape [F, {j}, 4, 4] for a {j}-joint skeleton, got {shape:?}")));
         }
         let a = local_transforms.as_array();
         let mut local = Vec::with_capacity(shape[0] * j);
@@ -168,7 +141,7 @@ impl PyMotion {
     /// and rotation channels elsewhere. Values carry 9 decimals. Joints are written
     /// depth-first (the order of BVH and ASF/AMC sources already).
     fn to_bvh(&self, py: Python<'_>, path: std::path::PathBuf) -> PyResult<()> {
-        py.allow_threads(|| write_bvh(&path, &self.inner, self.layout.as_ref())).map_err(motion_err)
+        py.allow_threads(|| write_bvh(&path, &self.inner, self.layout.as_ref())).map_err(to_py_err)
     }
 
     /// The BVH text that :meth:`to_bvh` writes.
@@ -208,10 +181,10 @@ impl PyMotion {
 #[pyfunction]
 #[pyo3(signature = (path, fps = None))]
 fn load_bvh(py: Python<'_>, path: std::path::PathBuf, fps: Option<f64>) -> PyResult<PyMotion> {
-    let mut bvh = py.allow_threads(|| read_bvh(&path)).map_err(motion_err)?;
+    let mut bvh = py.allow_threads(|| read_bvh(&path)).map_err(to_py_err)?;
     if let Some(fps) = fps {
         if !(fps.is_finite() && fps > 0.0) {
-            return Err(PyValueError::new_err(format!("fps = {fps} is not a positive frame rate")));
+            return Err(value_error(format!("fps = {fps} is not a positive frame rate")));
         }
         bvh.motion.fps = fps;
     }
@@ -237,7 +210,7 @@ fn load_bvh(py: Python<'_>, path: std::path::PathBuf, fps: Option<f64>) -> PyRes
 #[pyfunction]
 #[pyo3(signature = (asf_path, amc_path, fps = 120.0, to_metres = false))]
 fn load_acclaim(py: Python<'_>, asf_path: std::path::PathBuf, amc_path: std::path::PathBuf, fps: f64, to_metres: bool) -> PyResult<PyMotion> {
-    let acc = py.allow_threads(|| read_acclaim(&asf_path, &amc_path, &AcclaimOptions { fps, to_metres })).map_err(motion_err)?;
+    let acc = py.allow_threads(|| read_acclaim(&asf_path, &amc_path, &AcclaimOptions { fps, to_metres })).map_err(to_py_err)?;
     let layout = acclaim_to_bvh(&acc);
     let units = (acc.asf.length_scale, acc.unit_scale);
     let mut m = PyMotion::wrap(acc.motion, Some(layout), acc.warnings);

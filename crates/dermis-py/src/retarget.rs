@@ -11,7 +11,8 @@ use pyo3::types::PyDict;
 
 use crate::character::PyCharacter;
 use crate::convert::to_py_err;
-use crate::motion::{mats_to_array4, PyMotion};
+use crate::convert::mat4s_to_array4 as mats_to_array4;
+use crate::motion::PyMotion;
 
 /// The built-in procedural character: a smooth, watertight, manifold humanoid (about 23k
 /// vertices) around a 31-joint skeleton with the CMU ASF joint names, in a T-pose, Y up,
@@ -80,10 +81,10 @@ fn range_of_motion_segments<'py>(py: Python<'py>) -> PyResult<Vec<Bound<'py, PyD
 /// A motion put onto a character's skeleton (the result of :func:`retarget`).
 #[pyclass(name = "Retargeted", module = "dermis", frozen)]
 pub struct PyRetargeted {
-    inner: Retargeted,
-    source: String,
+    pub inner: Retargeted,
+    pub source: String,
     /// Joint names of the source motion, for `mapping`.
-    source_names: Vec<String>,
+    pub source_names: Vec<String>,
 }
 
 #[pymethods]

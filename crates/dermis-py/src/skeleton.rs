@@ -4,10 +4,9 @@ use dermis::skeleton::Skeleton;
 use dermis::weights::Weights;
 use numpy::ndarray::Array2;
 use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayLike1, PyArrayLike2, PyArrayLike3, PyUntypedArrayMethods};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::convert::{mat4s_to_array, to_py_err};
+use crate::convert::{mat4s_to_array, to_py_err, value_error};
 
 /// A joint hierarchy with its rest (bind) pose.
 ///
@@ -45,7 +44,7 @@ impl PySkeleton {
             .map(|(j, &p)| match p {
                 -1 => Ok(None),
                 p if p >= 0 => Ok(Some(p as usize)),
-                p => Err(PyValueError::new_err(format!("skeleton.parents[{j}] = {p}: expected -1 or a joint index"))),
+                p => Err(value_error(format!("skeleton.parents[{j}] = {p}: expected -1 or a joint index"))),
             })
             .collect::<PyResult<_>>()?;
         let rest = crate::convert::array_to_mat4s(rest_local.as_array(), "rest_local")?;
@@ -110,7 +109,7 @@ impl PyWeights {
     #[new]
     fn new(indices: PyArrayLike2<'_, i64, AllowTypeChange>, values: PyArrayLike2<'_, f32, AllowTypeChange>) -> PyResult<Self> {
         if indices.shape() != values.shape() {
-            return Err(PyValueError::new_err(format!(
+            return Err(value_error(format!(
                 "Weights: indices {:?} and values {:?} must have the same [n, K] shape",
                 indices.shape(),
                 values.shape()
@@ -120,7 +119,7 @@ impl PyWeights {
         let mut idx = Vec::with_capacity(indices.len());
         for (i, &j) in indices.as_array().iter().enumerate() {
             if j < 0 || j > u32::MAX as i64 {
-                return Err(PyValueError::new_err(format!("weights.indices[{}, {}] = {j} is not a joint index", i / k.max(1), i % k.max(1))));
+                return Err(value_error(format!("weights.indices[{}, {}] = {j} is not a joint index", i / k.max(1), i % k.max(1))));
             }
             idx.push(j as u32);
         }

@@ -15,6 +15,7 @@
 //! | [`metrics`] | deformation quality measures (volume, smoothness, collapse, distortion, jitter) |
 //! | [`render`] | headless previews: a deterministic software rasteriser and colour maps |
 //! | [`retarget`] | posture matching: a motion's joint rotations put onto a character's skeleton |
+//! | [`job`] | the main job ([`job::animate`]) and its evaluation ([`job::evaluate`]), as every front end runs them |
 //!
 //! Conventions: lengths in metres where a format allows conversion, right-handed, Y up;
 //! matrices are column-major glam matrices acting on column vectors (`M * v`).
@@ -30,5 +31,6 @@ pub mod skinning;
 pub mod metrics;
 pub mod render;
 pub mod retarget;
+pub mod job;
 
 pub use error::{Error, Result};
