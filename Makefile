@@ -1,5 +1,5 @@
 # One entry point for building, testing and benchmarking dermis.
-#   make test   build everything (release) and run every test: cargo test + pytest
+#   make test   build everything (release) and run every test: cargo test, stubtest + pytest
 #   make demo   install and run the main job on the built-in character and clip
 #   make bench  criterion benchmarks and the `dermis bench` comparisons
 #   make lint   clippy (warnings are errors) and the API docs
@@ -18,7 +18,9 @@ test-rust:
 js-deps:
 	@if command -v npm >/dev/null; then cd tests/js && npm install --no-audit --no-fund --silent; fi
 
+# stubtest holds python/dermis/_core.pyi to the compiled module (names, signatures, classes).
 test-python: install js-deps
+	$(PYTHON) -m mypy.stubtest dermis._core --allowlist tests/python/stubtest-allowlist.txt
 	$(PYTHON) -m pytest
 
 test: test-rust test-python

@@ -1,7 +1,7 @@
 """Type stubs of the compiled core, ``dermis._core``."""
 
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any, Literal
 
 import numpy as np
@@ -313,7 +313,18 @@ def bandwidth_probe(mib: int = 128, threads: int | None = None, repeats: int = 5
     """``{"copy_gbps", "triad_gbps"}``: STREAM-style memory bandwidth, measured in process."""
 
 class Character:
-    """A mesh bound to a skeleton, with optional authored weights and the file's animation."""
+    """A mesh bound to a skeleton, with optional authored weights and the file's animation.
+
+    Built by the loaders, or from arrays: ``joint_positions`` ``[J, 3]`` stands for a bind pose
+    of pure translations when there are no ``inverse_bind`` matrices ``[J, 4, 4]``; without
+    either the skeleton's rest pose is the bind pose.
+    """
+
+    def __init__(
+        self, name: str, vertices: npt.ArrayLike, faces: npt.ArrayLike, skeleton: Skeleton,
+        inverse_bind: npt.ArrayLike | None = None, joint_positions: npt.ArrayLike | None = None,
+        weights: Weights | None = None, normals: npt.ArrayLike | None = None, uvs: npt.ArrayLike | None = None,
+    ) -> None: ...
 
     @property
     def name(self) -> str: ...
@@ -331,6 +342,9 @@ class Character:
         """``[n, 2]`` texture coordinates (origin bottom-left), or None."""
     @property
     def skeleton(self) -> Skeleton: ...
+    @property
+    def joint_positions(self) -> npt.NDArray[np.float32]:
+        """``[J, 3]`` joint positions in the bind pose."""
     @property
     def inverse_bind(self) -> npt.NDArray[np.float64]:
         """``[J, 4, 4]`` inverse bind matrices; skinning transform = posed world @ inverse bind."""
@@ -369,10 +383,10 @@ def save_gltf(
     ``[F, J, 4, 4]`` float64 with ``fps``.
     """
 
-def save_gltf_morph(path: str | os.PathLike[str], character: Character, frames: npt.ArrayLike, fps: float) -> None:
+def save_gltf_morph(path: str | os.PathLike[str], character: Character, frames: npt.ArrayLike | Animated, fps: float) -> None:
     """Write baked frames ``[F, n, 3]`` as GLB morph targets with a weights animation."""
 
-def save_mdd(path: str | os.PathLike[str], frames: npt.ArrayLike, fps: float) -> None:
+def save_mdd(path: str | os.PathLike[str], frames: npt.ArrayLike | Animated, fps: float) -> None:
     """Write an MDD point cache of ``[F, n, 3]`` frames."""
 
 def save_obj(path: str | os.PathLike[str], vertices: npt.ArrayLike, faces: npt.ArrayLike) -> None:
@@ -418,25 +432,88 @@ def retarget(motion: Motion, character: Character, mapping: dict[str, str] | str
 def weight_methods() -> list[str]:
     """Names of the skin-weight methods."""
 
-def compute_weights_arrays(
-    vertices: npt.ArrayLike, faces: npt.ArrayLike, skeleton: Skeleton, method: str = "heat",
-    max_influences: int = 4, threshold: float = 0.01, tails: npt.ArrayLike | None = None,
-    authored: Weights | None = None, progress: object | None = None,
-    joint_positions: npt.ArrayLike | None = None,
+def compute_weights(
+    character: Character, method: str = "heat", max_influences: int = 4, threshold: float = 0.01,
+    tails: npt.ArrayLike | None = None, progress: Callable[[int, int], None] | None = None,
 ) -> Weights:
-    """Skin weights from ``vertices [n,3]``, ``faces [m,3]`` and a skeleton (``joint_positions
-    [J,3]`` for the bind pose, ``tails [J,3]`` for explicit bone tails)."""
+    """Skin weights of ``character`` (joints in its bind pose; ``tails [J,3]`` for explicit bone
+    tails)."""
 
-def weight_metrics_arrays(
-    vertices: npt.ArrayLike, faces: npt.ArrayLike, skeleton: Skeleton, weights: Weights,
-    reference: Weights | None = None, method: str | None = None, max_influences: int = 4,
-    threshold: float = 0.01, tails: npt.ArrayLike | None = None, joints: list[int] | None = None,
-    label_threshold: float = 0.05, joint_positions: npt.ArrayLike | None = None,
-) -> dict[str, object]:
+def weight_metrics(
+    character: Character, weights: Weights, reference: Weights | None = None, method: str | None = None,
+    max_influences: int = 4, threshold: float = 0.01, tails: npt.ArrayLike | None = None,
+    joints: list[int] | None = None, label_threshold: float = 0.05,
+) -> dict[str, Any]:
     """Smoothness, stability (with ``method``) and agreement with ``reference``."""
 
-def load_character_arrays(
-    path: str,
-) -> tuple[str, npt.NDArray[np.float32], npt.NDArray[np.int32], Skeleton, npt.NDArray[np.float32], Weights | None]:
-    """``(name, vertices [n,3], faces [m,3], skeleton, joint_positions [J,3], weights)`` of a
-    ``.glb``/``.gltf`` file or a MakeHuman ``.mhskel``."""
+class Animated:
+    """Everything :func:`animate` made."""
+
+    @property
+    def retargeted(self) -> Retargeted:
+        """The whole retargeted clip and the joint map used."""
+    @property
+    def weights(self) -> Weights: ...
+    @property
+    def weight_method(self) -> str | None: ...
+    @property
+    def skinning(self) -> str: ...
+    @property
+    def frames(self) -> npt.NDArray[np.int32]:
+        """``[F]`` frames of the retargeted clip that were skinned."""
+    @property
+    def num_frames(self) -> int: ...
+    @property
+    def fps(self) -> float: ...
+    @property
+    def posed(self) -> npt.NDArray[np.float32]:
+        """``[F, n, 3]`` posed vertex positions."""
+    @property
+    def centres(self) -> npt.NDArray[np.float32] | None:
+        """``[n, 3]`` CoR centres of rotation (CoR only)."""
+    @property
+    def timings(self) -> dict[str, float]:
+        """Seconds per stage: ``retarget``, ``weights``, ``centres``, ``skinning``."""
+    @property
+    def motion(self) -> Motion:
+        """The retargeted motion at the skinned frames, at ``fps``."""
+    def world_transforms(self) -> npt.NDArray[np.float64]:
+        """``[F, J, 4, 4]`` posed world transforms at the skinned frames."""
+
+def animate(
+    character: Character, motion: Motion, *, mapping: dict[str, str] | str | os.PathLike[str] | None = None,
+    weights: str | Weights | None = None, skinning: str = "dqs", start: int = 0, stop: int | None = None,
+    step: int = 1, max_influences: int = 4, threshold: float = 0.01, centres: npt.ArrayLike | None = None,
+    floor_contact: bool = True, progress: Callable[[int, int], None] | None = None,
+) -> Animated:
+    """The main job: posture matching, skin weights, skinning (the core's ``job::animate``)."""
+
+def evaluate(
+    character: Character, animated: Animated, joints: str | Sequence[Any] | None = None,
+    slice_width: float | None = None, intersections: Literal["joints", "all", "none"] = "joints", step: int = 1,
+) -> dict[str, Any]:
+    """The deformation measures of what :func:`animate` made (the core's ``job::evaluate``)."""
+
+class Error(Exception):
+    """Base of every error dermis raises."""
+
+class ParseError(Error, ValueError):
+    """A file is malformed: ``path``, ``line`` (text formats) or ``pointer`` (glTF JSON pointer)."""
+
+    path: str | None
+    line: int | None
+    pointer: str | None
+
+class InvalidInputError(Error, ValueError):
+    """Data breaks a function's contract; ``context`` names the element."""
+
+    context: str | None
+
+class RetargetError(Error, ValueError):
+    """Posture matching cannot pair the two skeletons."""
+
+class IoError(Error, OSError):
+    """The operating system refused a read or a write."""
+
+class NotFoundError(IoError, FileNotFoundError):
+    """A file does not exist."""

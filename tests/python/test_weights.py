@@ -120,14 +120,12 @@ def test_bad_input_errors(cesium):
         dermis.compute_weights(cesium, method="nope")
     with pytest.raises(ValueError, match="max_influences"):
         dermis.compute_weights(cesium, method="closest", max_influences=9)
-    bad = W.WeightCharacter("bad", cesium.vertices, np.array([[0, 1, 10**6]]), cesium.skeleton, cesium.joint_positions)
     with pytest.raises(ValueError, match="faces"):
-        dermis.compute_weights(bad, method="heat")
+        dermis.Character("bad", cesium.vertices, np.array([[0, 1, 10**6]]), cesium.skeleton, joint_positions=cesium.joint_positions)
     nan = cesium.vertices.copy()
     nan[5, 1] = np.nan
-    bad = W.WeightCharacter("nan", nan, cesium.faces, cesium.skeleton, cesium.joint_positions)
     with pytest.raises(ValueError, match=r"positions\[5\]"):
-        dermis.compute_weights(bad, method="closest")
+        dermis.Character("nan", nan, cesium.faces, cesium.skeleton, joint_positions=cesium.joint_positions)
 
 
 def test_heat_progress_and_makehuman_bar(makehuman):

@@ -47,10 +47,7 @@ def run(args: argparse.Namespace) -> int:
 
     from dermis import weights as W
 
-    path = Path(args.character)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such file")
-    character = W.load(path)
+    character = W.load(Path(args.character))
     if args.compare:
         return _compare(character, args)
     t = time.perf_counter()
