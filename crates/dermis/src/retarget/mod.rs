@@ -73,6 +73,7 @@
 
 mod contact;
 pub mod presets;
+mod transfer;
 
 use glam::{DMat3, DMat4, DQuat, DVec3};
 
@@ -270,23 +271,6 @@ fn frame_rotation(u1: DVec3, u2: DVec3, v1: DVec3, v2: DVec3) -> DQuat {
     DQuat::from_mat3(&(frame(v1, v2) * frame(u1, u2).transpose())).normalize()
 }
 
-/// The ground offset `c` of step 6 from the character posed without it (`world` `[F·J]`,
-/// `rest_up` the rest heights `[J]`): with floor bones, minus the lowest any of their joints
-/// gets below its own rest height over the clip; without, the lowest rest height of a mapped
-/// joint minus the lowest any mapped joint gets.
-fn find_ground_offset(world: &[DMat4], rest_up: &[f64], bones: &[MappedBone], mapping: &[(usize, usize)], nt: usize) -> f64 {
-    let floor_joints: Vec<usize> = bones.iter().filter(|b| b.floor).flat_map(|b| [b.joint, b.child]).collect();
-    let height = |f: usize, j: usize| translation(&world[f * nt + j]).y;
-    let frames = world.len() / nt;
-    if !floor_joints.is_empty() {
-        let lowest = (0..frames).flat_map(|f| floor_joints.iter().map(move |&j| height(f, j) - rest_up[j])).fold(f64::MAX, f64::min);
-        return -lowest;
-    }
-    let lowest_rest = mapping.iter().map(|&(j, _)| rest_up[j]).fold(f64::MAX, f64::min);
-    let lowest = (0..frames).flat_map(|f| mapping.iter().map(move |&(j, _)| height(f, j))).fold(f64::MAX, f64::min);
-    lowest_rest - lowest
-}
-
 /// The source's reference pose (module docs, step 3): `rest` world `[S]` with, for every floor
 /// bone, its two source joints replaced by their world transforms at the frame the foot is
 /// most planted, turned about `up` (in target world, through `qa`) back to the rest heading of
@@ -353,9 +337,39 @@ pub fn retarget(motion: &Motion, character: &Character, map: &JointMap) -> Resul
 }
 
 /// [`retarget`] with explicit [`RetargetOptions`].
+///
+/// The stages follow the module docs: validate the inputs, resolve the joint map, align the
+/// rest poses (bones, axes, offsets, scale: steps 1–3), pose every frame by rotation transfer
+/// (steps 4–5), then place the root on the floor (step 6) and skin (step 7).
 pub fn retarget_with_options(motion: &Motion, character: &Character, map: &JointMap, options: &RetargetOptions) -> Result<Retargeted> {
-    let source = &motion.skeleton;
-    let target = &character.skeleton;
+    validate_inputs(motion, character)?;
+    let (source, target) = (&motion.skeleton, &character.skeleton);
+    let m = resolve_map(map, target, source)?;
+    let mapping: Vec<(usize, usize)> = m.iter().enumerate().filter_map(|(j, i)| i.map(|i| (j, i))).collect();
+    let rest = RestPoses::new(source, target);
+    let mut aligned = align_rest_poses(source, target, &m, &mapping, &rest);
+    let source_world = motion.world_transforms();
+    let reference = plant_feet(&mut aligned.bones, &rest, &source_world, target.len(), aligned.qa);
+    let feet = foot_points(character, &aligned.bones, options)?;
+    let hips = hips_joint(source, &mapping);
+    let posing = transfer::Transfer::new(target, &m, &rest, &aligned, &reference, hips);
+    let (mut local, mut world) = posing.pose(&source_world, source.len());
+    let placed = transfer::place_on_floor(&mut local, &mut world, character, &aligned, &mapping, hips, feet.as_ref(), motion.fps);
+    debug_assert!({
+        let mut check = vec![DMat4::IDENTITY; world.len()];
+        forward_kinematics(&target.parents, &local, &mut check);
+        check.iter().zip(&world).all(|(a, b)| a.abs_diff_eq(*b, 1e-9 * (1.0 + rest.target_size)))
+    });
+    let Alignment { axes, bones, scale, .. } = aligned;
+    let motion = Motion { skeleton: target.clone(), fps: motion.fps, local };
+    let (ground_offset, floor_lift, skinning) = (placed.ground_offset, placed.floor_lift, placed.skinning);
+    Ok(Retargeted { motion, world, skinning, mapping, bones, axes, scale, ground_offset, hips, floor_lift, reference })
+}
+
+/// Checks every shape and value the stages rely on (frames, inverse binds, finite transforms,
+/// rigid character joints) once, up front, so that none of them needs to.
+fn validate_inputs(motion: &Motion, character: &Character) -> Result<()> {
+    let (source, target) = (&motion.skeleton, &character.skeleton);
     source.validate()?;
     target.validate()?;
     let (ns, nt, frames) = (source.len(), target.len(), motion.num_frames());
@@ -377,24 +391,96 @@ pub fn retarget_with_options(motion: &Motion, character: &Character, map: &Joint
             return Err(Error::invalid(format!("retarget.character.skeleton.rest_local[{j}]"), format!("joint '{}' has scale {scale}; retargeting needs rigid joints", target.names[j])));
         }
     }
-    let m = resolve_map(map, target, source)?;
-    let mapping: Vec<(usize, usize)> = m.iter().enumerate().filter_map(|(j, i)| i.map(|i| (j, i))).collect();
+    Ok(())
+}
 
-    // Rest poses.
-    let ws0 = source.rest_world();
-    let wt0 = target.rest_world();
-    let ps0: Vec<DVec3> = ws0.iter().map(translation).collect();
-    let pt0: Vec<DVec3> = wt0.iter().map(translation).collect();
-    let rt0: Vec<DQuat> = wt0.iter().map(rotation).collect();
-    let extent = |p: &[DVec3]| p.iter().fold((DVec3::splat(f64::MAX), DVec3::splat(f64::MIN)), |(lo, hi), q| (lo.min(*q), hi.max(*q)));
-    let size = |p: &[DVec3]| {
-        let (lo, hi) = extent(p);
-        (hi - lo).max_element().max(f64::MIN_POSITIVE)
-    };
-    let (eps_t, eps_s) = (1e-6 * size(&pt0), 1e-6 * size(&ps0));
+/// The two rest poses as the stages read them, and the length below which a bone counts as
+/// zero in each (a millionth of the skeleton's size, whatever its units).
+struct RestPoses {
+    /// Source rest world transforms `[S]`.
+    source_world: Vec<DMat4>,
+    /// Source rest joint positions `p⁰ₛ` `[S]`.
+    source: Vec<DVec3>,
+    /// Character rest joint positions `p⁰ₜ` `[J]`.
+    target: Vec<DVec3>,
+    /// Character rest world rotations `R⁰ₜ` `[J]`.
+    target_rotations: Vec<DQuat>,
+    /// Largest side of the character's rest bounding box (at least the smallest positive f64).
+    target_size: f64,
+    /// Zero-length tolerance on the character (`eps_t`) and on the source (`eps_s`).
+    eps_t: f64,
+    eps_s: f64,
+}
 
-    // Step 2: bones; primary and secondary per mapped joint.
-    let candidates = candidate_bones(target, source, &m, &pt0, &ps0, eps_t, eps_s);
+impl RestPoses {
+    /// Poses both skeletons at rest, once, for every later stage.
+    fn new(source: &Skeleton, target: &Skeleton) -> RestPoses {
+        let ws0 = source.rest_world();
+        let wt0 = target.rest_world();
+        let ps0: Vec<DVec3> = ws0.iter().map(translation).collect();
+        let pt0: Vec<DVec3> = wt0.iter().map(translation).collect();
+        let rt0: Vec<DQuat> = wt0.iter().map(rotation).collect();
+        let extent = |p: &[DVec3]| p.iter().fold((DVec3::splat(f64::MAX), DVec3::splat(f64::MIN)), |(lo, hi), q| (lo.min(*q), hi.max(*q)));
+        let size = |p: &[DVec3]| {
+            let (lo, hi) = extent(p);
+            (hi - lo).max_element().max(f64::MIN_POSITIVE)
+        };
+        let (target_size, source_size) = (size(&pt0), size(&ps0));
+        RestPoses { source_world: ws0, source: ps0, target: pt0, target_rotations: rt0, target_size, eps_t: 1e-6 * target_size, eps_s: 1e-6 * source_size }
+    }
+}
+
+/// What the rest-pose alignment (steps 1–3, and the scale of step 6) found.
+struct Alignment {
+    /// The primary bone's end joint of every mapped character joint that has one `[J]`.
+    primary: Vec<Option<usize>>,
+    /// Axis conversion `A` and its quaternion.
+    axes: DMat3,
+    qa: DQuat,
+    /// Rest offsets `O[j]` `[J]` (identity where there is no bone).
+    offsets: Vec<DQuat>,
+    /// The primary bones (their planted frames are filled in by [`plant_feet`]).
+    bones: Vec<MappedBone>,
+    /// Root translation scale `s`.
+    scale: f64,
+    /// The character's rest joint heights `up·p⁰ₜ` `[J]`.
+    rest_up: Vec<f64>,
+}
+
+/// Steps 1–3 and the scale: matches the character's rest pose to the source's, bone by bone,
+/// so that the per-frame stage only has to carry rotation changes across.
+fn align_rest_poses(source: &Skeleton, target: &Skeleton, m: &[Option<usize>], mapping: &[(usize, usize)], rest: &RestPoses) -> Alignment {
+    let (pt0, ps0) = (&rest.target, &rest.source);
+    let candidates = candidate_bones(target, source, m, pt0, ps0, rest.eps_t, rest.eps_s);
+    let (primary, secondary) = choose_bones(target, &candidates, pt0, rest.eps_t);
+    let axes = rest_axes(&candidates, m, pt0, ps0);
+    let qa = DQuat::from_mat3(&axes).normalize();
+    let up = DVec3::Y;
+    let rest_up: Vec<f64> = pt0.iter().map(|p| up.dot(*p)).collect();
+    let floor = floor_bones(m, mapping, &primary, &rest_up, ps0, axes);
+    let offsets = rest_offsets(m, &primary, &secondary, &floor, pt0, ps0, axes);
+    let bones: Vec<MappedBone> = (0..target.len())
+        .filter_map(|j| {
+            primary[j].map(|k| MappedBone {
+                joint: j,
+                child: k,
+                source_joint: m[j].unwrap(),
+                source_child: m[k].unwrap(),
+                floor: floor[j],
+                aligned_rest_direction: (offsets[j] * (pt0[k] - pt0[j])).normalize(),
+                planted_frame: None,
+            })
+        })
+        .collect();
+    let scale = leg_scale(&candidates, m, pt0, ps0);
+    Alignment { primary, axes, qa, offsets, bones, scale, rest_up }
+}
+
+/// Step 2: the primary bone of each mapped joint (the straightest continuation of its chain;
+/// at a root the branch with most joints) and a secondary, the candidate least parallel to it,
+/// which fixes the roll of the rest offset.
+fn choose_bones(target: &Skeleton, candidates: &[Vec<usize>], pt0: &[DVec3], eps_t: f64) -> (Vec<Option<usize>>, Vec<Option<usize>>) {
+    let nt = target.len();
     let mut subtree = vec![1usize; nt];
     for j in (0..nt).rev() {
         if let Some(p) = target.parents[j] {
@@ -422,30 +508,35 @@ pub fn retarget_with_options(motion: &Motion, character: &Character, map: &Joint
             .filter(|&k| k != p && dir(k).dot(dir(p)).abs() < 0.95)
             .min_by(|&a, &b| dir(a).dot(dir(p)).abs().total_cmp(&dir(b).dot(dir(p)).abs()));
     }
+    (primary, secondary)
+}
 
-    // Step 1: axis conversion from all candidate bones.
+/// Step 1: the axis conversion `A` from every candidate bone, length weighted, so that a Z-up
+/// or differently facing source turns to the character's axes before anything is compared.
+fn rest_axes(candidates: &[Vec<usize>], m: &[Option<usize>], pt0: &[DVec3], ps0: &[DVec3]) -> DMat3 {
     let mut pairs = Vec::new();
-    for j in 0..nt {
-        for &k in &candidates[j] {
+    for (j, cands) in candidates.iter().enumerate() {
+        for &k in cands {
             let (bt, bs) = (pt0[k] - pt0[j], ps0[m[k].unwrap()] - ps0[m[j].unwrap()]);
             pairs.push((bs.normalize(), bt.normalize(), bt.length()));
         }
     }
-    let axes = axis_conversion(&pairs);
-    let qa = DQuat::from_mat3(&axes).normalize();
+    axis_conversion(&pairs)
+}
 
-    // Step 3: rest offsets; floor bones by heading only.
+/// Step 3, floor bones `[J]`: primary bones with both ends within [`FLOOR_BAND`] of the floor
+/// in both rest poses (the feet), whose pitch is the rig's, not the pose's.
+fn floor_bones(m: &[Option<usize>], mapping: &[(usize, usize)], primary: &[Option<usize>], pt0_up: &[f64], ps0: &[DVec3], axes: DMat3) -> Vec<bool> {
     let up = DVec3::Y;
     let ps0_up: Vec<f64> = ps0.iter().map(|p| up.dot(axes * *p)).collect();
-    let pt0_up: Vec<f64> = pt0.iter().map(|p| up.dot(*p)).collect();
     let in_floor_band = |heights: &[f64], joints: &mut dyn Iterator<Item = usize>| {
         let h: Vec<f64> = joints.map(|j| heights[j]).collect();
         let (lo, hi) = h.iter().fold((f64::MAX, f64::MIN), |(lo, hi), &y| (lo.min(y), hi.max(y)));
         move |y: f64| y - lo <= FLOOR_BAND * (hi - lo)
     };
-    let near_floor_t = in_floor_band(&pt0_up, &mut mapping.iter().map(|&(j, _)| j));
+    let near_floor_t = in_floor_band(pt0_up, &mut mapping.iter().map(|&(j, _)| j));
     let near_floor_s = in_floor_band(&ps0_up, &mut mapping.iter().map(|&(_, i)| i));
-    let floor: Vec<bool> = (0..nt)
+    (0..m.len())
         .map(|j| match (primary[j], m[j]) {
             (Some(k), Some(i)) => {
                 let l = m[k].unwrap();
@@ -453,43 +544,37 @@ pub fn retarget_with_options(motion: &Motion, character: &Character, map: &Joint
             }
             _ => false,
         })
-        .collect();
-    let offsets: Vec<DQuat> = (0..nt)
+        .collect()
+}
+
+/// Step 3, rest offsets `O[j]` `[J]`: the turn taking the character's rest bone onto the
+/// source's (roll fixed by the secondary; heading only for a floor bone), so that the source's
+/// rest pose, not the character's, is what a source at rest gives.
+fn rest_offsets(m: &[Option<usize>], primary: &[Option<usize>], secondary: &[Option<usize>], floor: &[bool], pt0: &[DVec3], ps0: &[DVec3], axes: DMat3) -> Vec<DQuat> {
+    (0..m.len())
         .map(|j| {
             let (Some(k), Some(i)) = (primary[j], m[j]) else { return DQuat::IDENTITY };
             let (bt, bs) = (pt0[k] - pt0[j], axes * (ps0[m[k].unwrap()] - ps0[i]));
             if floor[j] {
-                return heading_rotation(bt, bs, up);
+                return heading_rotation(bt, bs, DVec3::Y);
             }
             match secondary[j] {
                 Some(k2) => frame_rotation(bt, pt0[k2] - pt0[j], bs, axes * (ps0[m[k2].unwrap()] - ps0[i])),
                 None => DQuat::from_rotation_arc(bt.normalize(), bs.normalize()),
             }
         })
-        .collect();
-    let bones: Vec<MappedBone> = (0..nt)
-        .filter_map(|j| {
-            primary[j].map(|k| MappedBone {
-                joint: j,
-                child: k,
-                source_joint: m[j].unwrap(),
-                source_child: m[k].unwrap(),
-                floor: floor[j],
-                aligned_rest_direction: (offsets[j] * (pt0[k] - pt0[j])).normalize(),
-                planted_frame: None,
-            })
-        })
-        .collect();
+        .collect()
+}
 
-    // Step 6: scale and ground.
-    // Leg length: the candidate bones pointing down in the character's rest pose (thighs,
-    // shins); all bones if none does.
+/// Step 6, the root translation scale `s`: the leg length ratio (candidate bones pointing down
+/// in the character's rest pose; all bones if none does), which also converts units.
+fn leg_scale(candidates: &[Vec<usize>], m: &[Option<usize>], pt0: &[DVec3], ps0: &[DVec3]) -> f64 {
     let bone_lengths = |only_down: bool| {
         let (mut t, mut s) = (0.0, 0.0);
-        for j in 0..nt {
-            for &k in &candidates[j] {
+        for (j, cands) in candidates.iter().enumerate() {
+            for &k in cands {
                 let bt = pt0[k] - pt0[j];
-                if !only_down || bt.normalize().dot(-up) > 0.7 {
+                if !only_down || bt.normalize().dot(-DVec3::Y) > 0.7 {
                     t += bt.length();
                     s += (ps0[m[k].unwrap()] - ps0[m[j].unwrap()]).length();
                 }
@@ -501,118 +586,39 @@ pub fn retarget_with_options(motion: &Motion, character: &Character, map: &Joint
         (t, s) if t > 0.0 && s > 0.0 => (t, s),
         _ => bone_lengths(false),
     };
-    let scale = if leg_s > 0.0 && leg_t > 0.0 { leg_t / leg_s } else { 1.0 };
-
-    let source_world = motion.world_transforms();
-    let (reference, planted) = planted_reference(&ws0, &source_world, &bones, nt, qa, up);
-    let bones: Vec<MappedBone> = bones.into_iter().map(|b| MappedBone { planted_frame: planted[b.joint], ..b }).collect();
-    // Floor contact: the points of the feet, found (and the weights validated) before posing.
-    let feet = if options.floor_contact {
-        let foot_joints: Vec<usize> = bones.iter().filter(|b| b.floor).map(|b| b.joint).collect();
-        contact::FootPoints::new(character, &foot_joints)?
+    if leg_s > 0.0 && leg_t > 0.0 {
+        leg_t / leg_s
     } else {
-        contact::FootPoints::none()
-    };
-    let rref: Vec<DQuat> = reference.iter().map(rotation).collect();
-    let mut toe = vec![false; nt];
-    for b in bones.iter().filter(|b| b.floor && primary[b.child].is_none()) {
-        toe[b.child] = true;
+        1.0
     }
-    let pref: Vec<DVec3> = reference.iter().map(translation).collect();
-
-    let source_depth = depths(source);
-    let hips = mapping.iter().min_by_key(|&&(j, i)| (source_depth[i], j)).map(|&(j, _)| j).expect("the map pairs at least one joint");
-
-    // Steps 4-5, frame by frame.
-    let mut local = vec![DMat4::IDENTITY; frames * nt];
-    let mut world = vec![DMat4::IDENTITY; frames * nt];
-    let mut g = vec![DQuat::IDENTITY; nt];
-    let mut rt = vec![DQuat::IDENTITY; nt];
-    for f in 0..frames {
-        let sw = &source_world[f * ns..(f + 1) * ns];
-        for j in 0..nt {
-            g[j] = match m[j] {
-                // A toe joint (the end of a floor bone, with no bone of its own) moves with
-                // its foot.
-                Some(_) if toe[j] => target.parents[j].map_or(DQuat::IDENTITY, |p| g[p]),
-                Some(i) => {
-                    let d = qa * rotation(&sw[i]) * rref[i].inverse() * qa.inverse();
-                    let g0 = (d * offsets[j]).normalize();
-                    match primary[j] {
-                        Some(k) => {
-                            let l = m[k].unwrap();
-                            let now = axes * (translation(&sw[l]) - translation(&sw[i]));
-                            let was = d * (axes * (pref[l] - pref[i]));
-                            if now.length() > eps_s && was.length() > eps_s {
-                                (DQuat::from_rotation_arc(was.normalize(), now.normalize()) * g0).normalize()
-                            } else {
-                                g0
-                            }
-                        }
-                        None => g0,
-                    }
-                }
-                None => target.parents[j].map_or(DQuat::IDENTITY, |p| g[p]),
-            };
-            rt[j] = (g[j] * rt0[j]).normalize();
-        }
-        let (fl, fw) = (&mut local[f * nt..(f + 1) * nt], &mut world[f * nt..(f + 1) * nt]);
-        for j in 0..nt {
-            let parent_rot = target.parents[j].map_or(DQuat::IDENTITY, |p| rt[p]);
-            let local_rot = (parent_rot.inverse() * rt[j]).normalize();
-            let t = if j == hips {
-                let p_world = axes * translation(&sw[m[j].unwrap()]) * scale;
-                match target.parents[j] {
-                    Some(p) => parent_rot.inverse() * (p_world - translation(&fw[p])),
-                    None => p_world,
-                }
-            } else {
-                translation(&target.rest_local[j])
-            };
-            fl[j] = DMat4::from_rotation_translation(local_rot, t);
-            fw[j] = match target.parents[j] {
-                Some(p) => fw[p] * fl[j],
-                None => fl[j],
-            };
-        }
-    }
-    // Step 6, ground: posed without it, the clip is lifted by `c` (in world, through the hips'
-    // local translation) and posed again.
-    let ground_offset = find_ground_offset(&world, &pt0_up, &bones, &mapping, nt);
-    lift_hips(&mut local, &mut world, target, hips, &vec![ground_offset; frames]);
-    let skin_of = |world: &[DMat4]| -> Vec<DMat4> { world.chunks_exact(nt).flat_map(|w| w.iter().zip(&character.inverse_bind).map(|(w, ib)| *w * *ib)).collect() };
-    let mut skinning = skin_of(&world);
-    // Step 6, floor contact: the lift found on the posed feet, then posed again.
-    let mut floor_lift = vec![0.0; frames];
-    if options.floor_contact {
-        floor_lift = feet.lift(&world, &skinning, nt, motion.fps);
-        if floor_lift.iter().any(|&y| y > 0.0) {
-            lift_hips(&mut local, &mut world, target, hips, &floor_lift);
-            skinning = skin_of(&world);
-        }
-    }
-    debug_assert!({
-        let mut check = vec![DMat4::IDENTITY; world.len()];
-        forward_kinematics(&target.parents, &local, &mut check);
-        check.iter().zip(&world).all(|(a, b)| a.abs_diff_eq(*b, 1e-9 * (1.0 + size(&pt0))))
-    });
-    let motion_out = Motion { skeleton: target.clone(), fps: motion.fps, local };
-    Ok(Retargeted { motion: motion_out, world, skinning, mapping, bones, axes, scale, ground_offset, hips, floor_lift, reference })
 }
 
-/// Raises the hips by `lift[f]` along +Y in world (through their local translation, the
-/// parent's rotation undone) in every frame of `local` `[F·J]`, and poses `world` again.
-fn lift_hips(local: &mut [DMat4], world: &mut [DMat4], target: &Skeleton, hips: usize, lift: &[f64]) {
-    let nt = target.len();
-    for (f, &y) in lift.iter().enumerate() {
-        let up = DVec3::Y * y;
-        let d = match target.parents[hips] {
-            Some(p) => rotation(&world[f * nt + p]).inverse() * up,
-            None => up,
-        };
-        local[f * nt + hips].w_axis += d.extend(0.0);
+/// Step 3, the source's reference pose `[S]`: the rest pose with each foot taken from the frame
+/// it is most planted in; records that frame on its floor bone. Rotation changes are measured
+/// from it, so that a planted foot stands as flat as the character's own.
+fn plant_feet(bones: &mut [MappedBone], rest: &RestPoses, source_world: &[DMat4], nt: usize, qa: DQuat) -> Vec<DMat4> {
+    let (reference, planted) = planted_reference(&rest.source_world, source_world, bones, nt, qa, DVec3::Y);
+    for b in bones.iter_mut() {
+        b.planted_frame = planted[b.joint];
     }
-    forward_kinematics(&target.parents, local, world);
+    reference
+}
+
+/// Step 6, floor contact: the points of the feet, found (and the character's weights
+/// validated) before any frame is posed; `None` with the option off.
+fn foot_points(character: &Character, bones: &[MappedBone], options: &RetargetOptions) -> Result<Option<contact::FootPoints>> {
+    if !options.floor_contact {
+        return Ok(None);
+    }
+    let foot_joints: Vec<usize> = bones.iter().filter(|b| b.floor).map(|b| b.joint).collect();
+    contact::FootPoints::new(character, &foot_joints).map(Some)
+}
+
+/// Step 6, the hips: the character joint whose source is the shallowest mapped source joint
+/// (lowest index on ties); its translation carries the root's motion.
+fn hips_joint(source: &Skeleton, mapping: &[(usize, usize)]) -> usize {
+    let source_depth = depths(source);
+    mapping.iter().min_by_key(|&&(j, i)| (source_depth[i], j)).map(|&(j, _)| j).expect("the map pairs at least one joint")
 }
 
 /// Cosine between each primary bone of the character and the direction the source bone gives
