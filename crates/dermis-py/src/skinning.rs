@@ -541,7 +541,7 @@ fn bandwidth_probe(py: Python<'_>, mib: usize, threads: Option<usize>, repeats: 
         return Err(PyValueError::new_err(format!("mib: {mib} is outside 1..=4096")));
     }
     let pool = pool(threads)?;
-    let b = py.allow_threads(|| in_pool(&pool, || dermis::skinning::probe::measure(mib * (1 << 20) / 4, repeats)));
+    let b = py.allow_threads(|| in_pool(&pool, || dermis::support::probe::measure(mib * (1 << 20) / 4, repeats)));
     Ok(HashMap::from([("copy_gbps", b.copy_gbps), ("triad_gbps", b.triad_gbps)]))
 }
 

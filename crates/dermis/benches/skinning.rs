@@ -2,14 +2,15 @@
 //! compact weight layouts, a memory-bandwidth probe, and LBS's achieved fraction of it.
 //!
 //! `cargo bench -p dermis --bench skinning` (set `DERMIS_BENCH_SIZES=10000,100000` to shorten).
-//! Byte accounting: see `dermis::skinning::probe::bytes_per_vertex` (48 B/vertex for K = 4,
+//! Byte accounting: see `dermis::support::probe::bytes_per_vertex` (48 B/vertex for K = 4,
 //! positions only, standard layout; 40 on u16, 32 on u8).
 
 use std::borrow::Cow;
 use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use dermis::skinning::{on_this_thread, probe, CompactWeights, Method, Precision, Scratch, SkinWeights, Skinner};
+use dermis::skinning::{on_this_thread, CompactWeights, Method, Precision, Scratch, SkinWeights, Skinner};
+use dermis::support::probe;
 use dermis::weights::Weights;
 use glam::{Mat4, Quat, Vec3};
 

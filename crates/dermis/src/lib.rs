@@ -30,5 +30,7 @@ pub mod skinning;
 pub mod metrics;
 pub mod render;
 pub mod retarget;
+#[cfg(feature = "support")]
+pub mod support;
 
 pub use error::{Error, Result};

@@ -4,7 +4,7 @@
 use std::borrow::Cow;
 
 use dermis::skinning::cor::{compute_centres, similarity, CorOptions};
-use dermis::skinning::{CompactWeights, Method, Precision, Scratch, SkinWeights, Skinner};
+use dermis::skinning::{CompactWeights, Kernels, Method, Precision, Scratch, SkinWeights, Skinner};
 use dermis::weights::Weights;
 use glam::{Mat4, Quat, Vec3};
 
@@ -226,7 +226,7 @@ fn batch_stream_and_frame_agree() {
         assert_eq!(seen, frames);
         // The portable kernels agree with the AVX2 ones.
         let mut base = s.clone();
-        base.force_baseline_simd();
+        base.set_kernels(Kernels::Portable);
         let mut op = vec![[0.0; 3]; n];
         let mut on = vec![[0.0; 3]; n];
         base.skin_frame(&transforms[7..14], &mut Scratch::default(), &mut op, Some(&mut on)).unwrap();
@@ -348,7 +348,7 @@ fn the_highest_joint_index_skins_its_vertices() {
     for method in [Method::Lbs, Method::Dqs, Method::Cor] {
         let mut s = Skinner::new(&pos[..], None, (&w).into(), j, method, None).unwrap();
         let fast = skin_with(&s, &palette);
-        s.force_baseline_simd();
+        s.set_kernels(Kernels::Portable);
         let portable = skin_with(&s, &palette);
         for (v, (p, (a, b))) in pos.iter().zip(fast.iter().zip(&portable)).enumerate() {
             assert!(max_err(&[*a], &[*b]) < 1e-5, "{method:?} vertex {v}: {a:?} vs portable {b:?}");
@@ -395,7 +395,7 @@ fn vectorised_kernels_match_the_portable_ones() {
                     for normals in [false, true] {
                         let fast = Skinner::new(&pos[..], normals.then(|| Cow::Borrowed(&nrm[..])), sw.clone(), joints, m, None).unwrap();
                         let mut portable = fast.clone();
-                        portable.force_baseline_simd();
+                        portable.set_kernels(Kernels::Portable);
                         let run = |s: &Skinner, palette: &[Mat4]| {
                             let mut op = vec![[f32::NAN; 3]; n];
                             let mut on = vec![[f32::NAN; 3]; if normals { n } else { 0 }];
@@ -404,7 +404,7 @@ fn vectorised_kernels_match_the_portable_ones() {
                         };
                         // Where AVX-512 was detected, its kernels and the AVX2 ones are both checked.
                         let mut avx2 = fast.clone();
-                        avx2.force_avx2_simd();
+                        avx2.set_kernels(Kernels::Avx2);
                         let frames: &[(&str, &[Mat4])] = if m == Method::Dqs { &[("rigid", &palette), ("stretched", &stretched)] } else { &[("rigid", &palette)] };
                         for ((isa, s), (frame, palette)) in [("best", &fast), ("avx2", &avx2)].into_iter().flat_map(|c| frames.iter().map(move |f| (c, *f))) {
                             let (pp, pn) = run(&portable, palette);
@@ -452,7 +452,7 @@ fn on_this_thread_matches_the_pool() {
 /// True where the skinner picks its AVX-512 kernels.
 fn avx512_kernels() -> bool {
     #[cfg(target_arch = "x86_64")]
-    return std::env::var_os("DERMIS_BASELINE_SIMD").is_none() && is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma");
+    return is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma");
     #[cfg(not(target_arch = "x86_64"))]
     false
 }
@@ -486,8 +486,8 @@ fn register_tables_cover_makehuman_and_agree_with_the_general_kernels() {
         let mixed = (covered as f64 * bytes.0 + (n - covered) as f64 * bytes.1) / n as f64;
         assert!((fast.weight_bytes_per_vertex() - mixed).abs() < 1e-9, "{layout}: {} bytes per vertex, expected {mixed}", fast.weight_bytes_per_vertex());
         let (mut avx2, mut portable) = (fast.clone(), fast.clone());
-        avx2.force_avx2_simd();
-        portable.force_baseline_simd();
+        avx2.set_kernels(Kernels::Avx2);
+        portable.set_kernels(Kernels::Portable);
         let want = skin_with(&portable, &palette);
         for (isa, s) in [("best", &fast), ("avx2", &avx2)] {
             let got = skin_with(s, &palette);

@@ -1,5 +1,5 @@
 //! Hand-vectorised AVX2 + FMA (and AVX-512F) kernels for LBS, DQS (rigid frames) and CoR, which SBS
-//! runs too (x86-64 only, chosen at run time by [`super::engine::Isa`]; every other case runs the
+//! runs too (x86-64 only, chosen at run time by [`super::kernel::Isa`]; every other case runs the
 //! portable kernels, which these must match to float rounding — the tests compare them on every
 //! method and layout).
 //!
@@ -32,15 +32,25 @@
 //!   4th lane is garbage that the next vertex overwrites), 12 bytes at the end of a chunk, so no
 //!   thread writes outside its own chunk.
 //!
+//! # Why one long file
+//! This file runs past the ~800 lines the crate's other files keep to, on purpose: its kernels
+//! for LBS, DQS and CoR share one set of building blocks (the point loads and stores, the
+//! weight widening, the hemisphere table, the 8- and 16-lane transposes, the `Lanes` algebra
+//! that writes each formula once for 256- and 512-bit registers), all `#[inline(always)]` and
+//! private, so that every kernel is compiled into one `#[target_feature]` function with nothing
+//! of it left behind a call. Split per method, those blocks would have to become crate-visible
+//! and the method files would each carry `unsafe` intrinsics code; kept here, `unsafe` SIMD
+//! stays in one file that a reviewer reads against the portable kernels in the method files.
+//!
 //! # Safety
 //! Every function is `unsafe`: the caller guarantees AVX2 and FMA (run-time detection), joint
-//! indices below the palette length (validated by the skinner), and slices of the documented
-//! lengths (`pos`, `out_p` `[m]`, `idx`, `val` `[m·K]`, normals `[m]` or empty).
+//! indices below the palette length (validated by the skinner), and a [`Chunk`] of the
+//! documented lengths (`pos`, `out_p` `[m]`, `idx`, `val` `[m·K]`, normals `[m]` or empty).
 
 use std::any::TypeId;
 use std::arch::x86_64::*;
 
-use super::engine::{Affine16, Dq8, Stretch12, Q4};
+use super::kernel::{Affine16, Chunk, Dq8, Stretch12, Q4};
 use super::groups::{GROUP, SLOTS};
 use crate::skinning::layout::{JointIndex, WeightValue};
 
@@ -184,7 +194,7 @@ unsafe fn splat(w: *const f32) -> __m256 {
 /// vertex's first rotation. The DQS and CoR palettes hold every joint twice, as is (entry `b`)
 /// and with its rotation negated (entry `J + b`, the same rotation), so aligning a joint is
 /// choosing its copy: `table` is the frame's `[J, J]` table of those choices as byte offsets
-/// ([`super::engine::hemisphere_offsets`]), one load per influence. When it is empty (many
+/// ([`super::kernel::hemisphere_offsets`]), one load per influence. When it is empty (many
 /// joints) the sign of `dot(q_b, q_first)` is taken here from the rotations at `rot`
 /// (`rot_stride` floats apart).
 #[inline(always)]
@@ -624,13 +634,9 @@ unsafe fn cofactor_normal(a01: __m256, a23: __m256, n: __m128) -> __m128 {
 #[target_feature(enable = "avx2,fma")]
 pub(crate) unsafe fn lbs<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     palette: &[Affine16],
-    pos: &[[f32; 3]],
-    nrm: &[[f32; 3]],
-    idx: &[I],
-    val: &[W],
-    out_p: &mut [[f32; 3]],
-    out_n: &mut [[f32; 3]],
+    c: Chunk<'_, I, W>,
 ) {
+    let Chunk { pos, nrm, idx, val, out_p, out_n, .. } = c;
     lbs_body::<K, N, I, W, false>(palette, pos, nrm, idx, val, out_p, out_n)
 }
 
@@ -638,13 +644,9 @@ pub(crate) unsafe fn lbs<const K: usize, const N: bool, I: JointIndex, W: Weight
 #[target_feature(enable = "avx512f,avx2,fma")]
 pub(crate) unsafe fn lbs_avx512<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     palette: &[Affine16],
-    pos: &[[f32; 3]],
-    nrm: &[[f32; 3]],
-    idx: &[I],
-    val: &[W],
-    out_p: &mut [[f32; 3]],
-    out_n: &mut [[f32; 3]],
+    c: Chunk<'_, I, W>,
 ) {
+    let Chunk { pos, nrm, idx, val, out_p, out_n, .. } = c;
     lbs_body::<K, N, I, W, true>(palette, pos, nrm, idx, val, out_p, out_n)
 }
 
@@ -873,17 +875,12 @@ unsafe fn blend_dq<const K: usize, I: JointIndex, const TABLE: bool>(pal: *const
 /// `2J` entries and `table` is as in [`aligned_offsets`]. Eight vertices at a time in SoA form,
 /// the last `m mod 8` one by one.
 #[target_feature(enable = "avx2,fma")]
-#[allow(clippy::too_many_arguments)]
 pub(crate) unsafe fn dqs<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     palette: &[Dq8],
     table: &[u32],
-    pos: &[[f32; 3]],
-    nrm: &[[f32; 3]],
-    idx: &[I],
-    val: &[W],
-    out_p: &mut [[f32; 3]],
-    out_n: &mut [[f32; 3]],
+    c: Chunk<'_, I, W>,
 ) {
+    let Chunk { pos, nrm, idx, val, out_p, out_n, .. } = c;
     if table.is_empty() {
         dqs_body::<K, N, I, W, false>(palette, table, pos, nrm, idx, val, out_p, out_n)
     } else {
@@ -953,18 +950,13 @@ unsafe fn dqs_body<const K: usize, const N: bool, I: JointIndex, W: WeightValue,
 /// [`dqs`]. Eight vertices at a time (the blended stretches transposed like the dual
 /// quaternions, so `S̄ v` and the cofactor normal run in SoA form), the last `m mod 8` one by one.
 #[target_feature(enable = "avx2,fma")]
-#[allow(clippy::too_many_arguments)]
 pub(crate) unsafe fn dqs_stretch<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     palette: &[Dq8],
     table: &[u32],
     stretch: &[Stretch12],
-    pos: &[[f32; 3]],
-    nrm: &[[f32; 3]],
-    idx: &[I],
-    val: &[W],
-    out_p: &mut [[f32; 3]],
-    out_n: &mut [[f32; 3]],
+    c: Chunk<'_, I, W>,
 ) {
+    let Chunk { pos, nrm, idx, val, out_p, out_n, .. } = c;
     if table.is_empty() {
         dqs_stretch_body::<K, N, I, W, false>(palette, table, stretch, pos, nrm, idx, val, out_p, out_n)
     } else {
@@ -1109,19 +1101,14 @@ unsafe fn cor_entries<const K: usize, I: JointIndex, const TABLE: bool>(packed: 
 /// the blended rotation. `quats` `[J]` and `table` are as in [`aligned_offsets`]. Eight vertices
 /// at a time in SoA form for the rotation, the last `m mod 8` one by one.
 #[target_feature(enable = "avx2,fma")]
-#[allow(clippy::too_many_arguments)]
 pub(crate) unsafe fn cor<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     packed: &[Affine16],
     quats: &[Q4],
     table: &[u32],
     centres: &[[f32; 3]],
-    pos: &[[f32; 3]],
-    nrm: &[[f32; 3]],
-    idx: &[I],
-    val: &[W],
-    out_p: &mut [[f32; 3]],
-    out_n: &mut [[f32; 3]],
+    c: Chunk<'_, I, W>,
 ) {
+    let Chunk { pos, nrm, idx, val, out_p, out_n, .. } = c;
     if table.is_empty() {
         cor_body::<K, N, I, W, false, false>(packed, quats, table, centres, pos, nrm, idx, val, out_p, out_n)
     } else {
@@ -1134,19 +1121,14 @@ pub(crate) unsafe fn cor<const K: usize, const N: bool, I: JointIndex, W: Weight
 /// registers ([`transpose16`]) into one register per matrix element and rotation component,
 /// and the centre transform, the normalisation and the rotation run over sixteen lanes.
 #[target_feature(enable = "avx512f,avx2,fma")]
-#[allow(clippy::too_many_arguments)]
 pub(crate) unsafe fn cor_avx512<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     packed: &[Affine16],
     quats: &[Q4],
     table: &[u32],
     centres: &[[f32; 3]],
-    pos: &[[f32; 3]],
-    nrm: &[[f32; 3]],
-    idx: &[I],
-    val: &[W],
-    out_p: &mut [[f32; 3]],
-    out_n: &mut [[f32; 3]],
+    c: Chunk<'_, I, W>,
 ) {
+    let Chunk { pos, nrm, idx, val, out_p, out_n, .. } = c;
     if table.is_empty() {
         cor_body::<K, N, I, W, true, false>(packed, quats, table, centres, pos, nrm, idx, val, out_p, out_n)
     } else {

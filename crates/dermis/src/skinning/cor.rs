@@ -28,11 +28,16 @@
 //! `q = normalise(Σ sᵢ wᵢ qᵢ)` (hemisphere-aligned), `R = R(q)`, `t = LBS(p*) − R p*`:
 //! `v' = R (v − p*) + (Σ wᵢ Eᵢ) p*`, `n' = R n`.
 
+use std::borrow::Cow;
 use std::collections::HashMap;
 
+use glam::Mat4;
 use rayon::prelude::*;
 
-use super::engine::{apply_affine, blend, dispatch, rotate, with_k, Affine16, Inputs, Isa, WeightsView, Q4};
+use super::kernel::{
+    apply_affine, blend, dispatch, fill_affine, fill_quats, fill_splits, hemisphere_offsets, rotate, with_k, Affine16, Chunk, Inputs, Isa, Needs, Scratch, SkinMethod,
+    WeightsView, Q4,
+};
 use crate::error::{Error, Result};
 use crate::skinning::layout::{JointIndex, WeightValue};
 
@@ -278,20 +283,66 @@ pub(crate) fn centres_of_rotation(positions: &[[f32; 3]], faces: Option<&[[u32; 
 /// # Errors
 /// As [`crate::skinning::Skinner::new`] for bad shapes, plus bad faces.
 pub fn compute_centres(positions: &[[f32; 3]], faces: Option<&[[u32; 3]]>, weights: &crate::weights::Weights, options: &CorOptions) -> Result<Vec<[f32; 3]>> {
-    weights.validate(super::engine::MAX_JOINTS)?;
+    weights.validate(super::kernel::MAX_JOINTS)?;
     if weights.num_vertices() != positions.len() {
         return Err(Error::invalid("weights", format!("weights for {} vertices, but the mesh has {}", weights.num_vertices(), positions.len())));
     }
-    let indices = super::engine::u16_indices(weights);
+    let indices = super::kernel::u16_indices(weights);
     let view = WeightsView::F32(crate::skinning::layout::WeightTable { k: weights.k, indices: &indices, values: &weights.values });
     centres_of_rotation(positions, faces, &view, options)
 }
 
+/// CoR's precomputation: the centre of rotation of every vertex `[n]`.
+#[derive(Debug)]
+pub(crate) struct Cor<'a> {
+    centres: Cow<'a, [[f32; 3]]>,
+}
+
+impl<'a> Cor<'a> {
+    /// With centres computed beforehand ([`compute_centres`]), checked by the caller.
+    pub(crate) fn with_centres(centres: Cow<'a, [[f32; 3]]>) -> Self {
+        Cor { centres }
+    }
+}
+
+impl SkinMethod for Cor<'_> {
+    fn prepare(inputs: &Inputs<'_>, _num_joints: usize, faces: Option<&[[u32; 3]]>) -> Result<Self> {
+        Ok(Cor { centres: Cow::Owned(centres_of_rotation(inputs.positions, faces, &inputs.weights, &CorOptions::default())?) })
+    }
+
+    fn needs(&self) -> Needs {
+        Needs::Rigid
+    }
+
+    fn skin_frame(&self, inputs: &Inputs<'_>, transforms: &[Mat4], scratch: &mut Scratch, out_positions: &mut [[f32; 3]], out_normals: Option<&mut [[f32; 3]]>) {
+        fill_palettes(inputs, transforms, scratch);
+        run(inputs, &scratch.quats, &scratch.affine, &scratch.cor_packed, &scratch.offsets, &self.centres, out_positions, out_normals);
+    }
+
+    fn centres(&self) -> Option<&[[f32; 3]]> {
+        Some(&self.centres)
+    }
+}
+
+/// The palettes of CoR's kernels, and of SBS's (which are CoR's): the LBS matrices `affine`
+/// and rotations `quats` `[J]` for the portable kernel; for the vectorised ones, the packed
+/// palette `[2J]` ([`fill_packed`]) and the frame's hemisphere table `offsets`
+/// ([`super::kernel::hemisphere_offsets`]).
+pub(crate) fn fill_palettes(inputs: &Inputs<'_>, transforms: &[Mat4], scratch: &mut Scratch) {
+    fill_splits(transforms, &mut scratch.splits);
+    fill_affine(transforms, &mut scratch.affine);
+    fill_quats(&scratch.splits, &mut scratch.quats);
+    if inputs.isa != Isa::Baseline {
+        fill_packed(&scratch.affine, &scratch.quats, &mut scratch.cor_packed);
+    }
+    hemisphere_offsets(&scratch.quats, |q| q.0, std::mem::size_of::<Affine16>(), inputs.per_vertex_dots(), inputs.isa, &mut scratch.offsets);
+}
+
 /// Skins all vertices about their centres. The hand-vectorised kernel reads the packed palette `packed` `[2J]` ([`fill_packed`]) and
-/// the frame's hemisphere table `offsets` ([`super::engine::hemisphere_offsets`]); the portable
+/// the frame's hemisphere table `offsets` ([`super::kernel::hemisphere_offsets`]); the portable
 /// one reads `quats` and `affine` `[J]`.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn run(
+fn run(
     inputs: &Inputs<'_>,
     quats: &[Q4],
     affine: &[Affine16],
@@ -315,7 +366,7 @@ pub(crate) fn run(
 /// (column-major) with its rotation quaternion `xyzw` in the fourth lanes of the four columns,
 /// which an affine matrix spends on `0 0 0 1`; then the same `J` entries with the quaternion
 /// negated (see [`super::avx2::cor`]).
-pub(crate) fn fill_packed(affine: &[Affine16], quats: &[Q4], out: &mut Vec<Affine16>) {
+fn fill_packed(affine: &[Affine16], quats: &[Q4], out: &mut Vec<Affine16>) {
     out.clear();
     for sign in [1.0f32, -1.0] {
         out.extend(affine.iter().zip(quats).map(|(a, q)| {
@@ -332,25 +383,18 @@ pub(crate) fn fill_packed(affine: &[Affine16], quats: &[Q4], out: &mut Vec<Affin
 /// [`super::avx2::cor`].
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn kernel_simd<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     (packed, quats, offsets, centres, isa): (&[Affine16], &[Q4], &[u32], &[[f32; 3]], Isa),
-    start: usize,
-    pos: &[[f32; 3]],
-    nrm: &[[f32; 3]],
-    idx: &[I],
-    val: &[W],
-    out_p: &mut [[f32; 3]],
-    out_n: &mut [[f32; 3]],
+    c: Chunk<'_, I, W>,
 ) {
-    let centres = &centres[start..start + pos.len()];
+    let centres = &centres[c.start..c.start + c.pos.len()];
     // SAFETY: dispatched only for `Isa::Avx2` and `Isa::Avx512`, each detected at run time;
     // indices validated < J.
     unsafe {
         if isa == Isa::Avx512 {
-            super::avx2::cor_avx512::<K, N, I, W>(packed, quats, offsets, centres, pos, nrm, idx, val, out_p, out_n)
+            super::avx2::cor_avx512::<K, N, I, W>(packed, quats, offsets, centres, c)
         } else {
-            super::avx2::cor::<K, N, I, W>(packed, quats, offsets, centres, pos, nrm, idx, val, out_p, out_n)
+            super::avx2::cor::<K, N, I, W>(packed, quats, offsets, centres, c)
         }
     }
 }
@@ -381,17 +425,11 @@ pub(crate) fn rotate_about(q: [f32; 4], m: &[f32; 16], c: [f32; 3], p: [f32; 3])
 }
 
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn kernel<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     (quats, affine, centres): (&[Q4], &[Affine16], &[[f32; 3]]),
-    start: usize,
-    pos: &[[f32; 3]],
-    nrm: &[[f32; 3]],
-    idx: &[I],
-    val: &[W],
-    out_p: &mut [[f32; 3]],
-    out_n: &mut [[f32; 3]],
+    c: Chunk<'_, I, W>,
 ) {
+    let Chunk { start, pos, nrm, idx, val, out_p, out_n } = c;
     let centres = &centres[start..start + pos.len()];
     let rows = pos.iter().zip(centres).zip(idx.chunks_exact(K)).zip(val.chunks_exact(K)).zip(out_p.iter_mut());
     if N {

@@ -15,13 +15,53 @@
 //!
 //! Normals are rotated, not renormalised, on the rigid path (rotation keeps unit length).
 
-use super::engine::{blend, cross, dispatch, normalize3, rotate, with_k, Dq8, Inputs, Isa, Stretch12};
+use glam::Mat4;
+
+use super::kernel::{blend, cross, dispatch, fill_splits, hemisphere_offsets, normalize3, rotate, with_k, Chunk, Dq8, Inputs, Isa, Needs, Scratch, SkinMethod, Stretch12};
+use crate::error::Result;
 use crate::math::rigid::RigidSplit;
 use crate::math::DDualQuat;
 use crate::skinning::layout::{JointIndex, WeightValue};
 
+/// Tolerance on `|S − I|` below which DQS treats a transform as rigid (fast path).
+const DQS_RIGID_TOLERANCE: f64 = 1e-5;
+
+/// DQS: nothing to precompute per mesh.
+#[derive(Debug)]
+pub(crate) struct Dqs;
+
+impl SkinMethod for Dqs {
+    fn prepare(_inputs: &Inputs<'_>, _num_joints: usize, _faces: Option<&[[u32; 3]]>) -> Result<Self> {
+        Ok(Dqs)
+    }
+
+    fn needs(&self) -> Needs {
+        Needs::Rotation
+    }
+
+    /// The dual-quaternion palette (with the stretch palette when a joint scales or shears),
+    /// for the vectorised kernels doubled with each rotation negated and with the frame's
+    /// hemisphere table; then the rigid or the stretch kernels.
+    fn skin_frame(&self, inputs: &Inputs<'_>, transforms: &[Mat4], scratch: &mut Scratch, out_positions: &mut [[f32; 3]], out_normals: Option<&mut [[f32; 3]]>) {
+        fill_splits(transforms, &mut scratch.splits);
+        let rigid = scratch.splits.iter().all(|s| s.is_rigid(DQS_RIGID_TOLERANCE));
+        fill_palette(&scratch.splits, &mut scratch.dq, if rigid { None } else { Some(&mut scratch.stretch) });
+        let j = scratch.dq.len();
+        if inputs.isa != Isa::Baseline {
+            scratch.dq.extend_from_within(..);
+            scratch.dq[j..].iter_mut().for_each(|d| d.0 = d.0.map(|x| -x));
+        }
+        hemisphere_offsets(&scratch.dq[..j], |d| [d.0[0], d.0[1], d.0[2], d.0[3]], std::mem::size_of::<Dq8>(), inputs.per_vertex_dots(), inputs.isa, &mut scratch.offsets);
+        if rigid {
+            run_rigid(inputs, &scratch.dq, &scratch.offsets, out_positions, out_normals);
+        } else {
+            run_stretch(inputs, &scratch.dq, &scratch.offsets, &scratch.stretch, out_positions, out_normals);
+        }
+    }
+}
+
 /// Fills the dual-quaternion palette (and the stretch palette when `stretch` is given).
-pub(crate) fn fill_palette(splits: &[RigidSplit], dq: &mut Vec<Dq8>, stretch: Option<&mut Vec<Stretch12>>) {
+fn fill_palette(splits: &[RigidSplit], dq: &mut Vec<Dq8>, stretch: Option<&mut Vec<Stretch12>>) {
     dq.clear();
     dq.extend(splits.iter().map(|s| Dq8(DDualQuat::from_rotation_translation(s.rotation, s.translation).as_dual_quat().to_array())));
     if let Some(st) = stretch {
@@ -36,9 +76,9 @@ pub(crate) fn fill_palette(splits: &[RigidSplit], dq: &mut Vec<Dq8>, stretch: Op
 
 /// Rigid frames.
 /// The hand-vectorised kernel reads `dq` `[2J]` (each joint also with its rotation negated) and
-/// the frame's hemisphere table `offsets` ([`super::engine::hemisphere_offsets`]); the portable
+/// the frame's hemisphere table `offsets` ([`super::kernel::hemisphere_offsets`]); the portable
 /// one reads the first `J` entries.
-pub(crate) fn run_rigid(inputs: &Inputs<'_>, dq: &[Dq8], offsets: &[u32], out_positions: &mut [[f32; 3]], out_normals: Option<&mut [[f32; 3]]>) {
+fn run_rigid(inputs: &Inputs<'_>, dq: &[Dq8], offsets: &[u32], out_positions: &mut [[f32; 3]], out_normals: Option<&mut [[f32; 3]]>) {
     match inputs.isa {
         #[cfg(target_arch = "x86_64")]
         Isa::Avx2 | Isa::Avx512 => dispatch!(inputs, out_positions, out_normals, kernel_rigid_avx2, (dq, offsets)),
@@ -52,24 +92,17 @@ pub(crate) fn run_rigid(inputs: &Inputs<'_>, dq: &[Dq8], offsets: &[u32], out_po
 /// One chunk by the hand-vectorised kernel ([`super::avx2::dqs`]).
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn kernel_rigid_avx2<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     (dq, offsets): (&[Dq8], &[u32]),
-    _start: usize,
-    pos: &[[f32; 3]],
-    nrm: &[[f32; 3]],
-    idx: &[I],
-    val: &[W],
-    out_p: &mut [[f32; 3]],
-    out_n: &mut [[f32; 3]],
+    c: Chunk<'_, I, W>,
 ) {
     // SAFETY: dispatched only for `Isa::Avx2`/`Avx512` (detected at run time); indices validated < J.
-    unsafe { super::avx2::dqs::<K, N, I, W>(dq, offsets, pos, nrm, idx, val, out_p, out_n) }
+    unsafe { super::avx2::dqs::<K, N, I, W>(dq, offsets, c) }
 }
 
 /// Frames where some joint scales or shears; `dq` and `offsets` as in [`run_rigid`], and
 /// `stretch` `[J]`.
-pub(crate) fn run_stretch(
+fn run_stretch(
     inputs: &Inputs<'_>,
     dq: &[Dq8],
     offsets: &[u32],
@@ -90,19 +123,12 @@ pub(crate) fn run_stretch(
 /// One chunk by the hand-vectorised kernel ([`super::avx2::dqs_stretch`]).
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn kernel_stretch_avx2<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     (dq, offsets, stretch): (&[Dq8], &[u32], &[Stretch12]),
-    _start: usize,
-    pos: &[[f32; 3]],
-    nrm: &[[f32; 3]],
-    idx: &[I],
-    val: &[W],
-    out_p: &mut [[f32; 3]],
-    out_n: &mut [[f32; 3]],
+    c: Chunk<'_, I, W>,
 ) {
     // SAFETY: dispatched only for `Isa::Avx2`/`Avx512` (detected at run time); indices validated < J.
-    unsafe { super::avx2::dqs_stretch::<K, N, I, W>(dq, offsets, stretch, pos, nrm, idx, val, out_p, out_n) }
+    unsafe { super::avx2::dqs_stretch::<K, N, I, W>(dq, offsets, stretch, c) }
 }
 
 /// The hemisphere-aligned, weighted sum of the vertex's dual quaternions.
@@ -145,17 +171,11 @@ fn add3(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
 }
 
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn kernel_rigid<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     (dq,): (&[Dq8],),
-    _start: usize,
-    pos: &[[f32; 3]],
-    nrm: &[[f32; 3]],
-    idx: &[I],
-    val: &[W],
-    out_p: &mut [[f32; 3]],
-    out_n: &mut [[f32; 3]],
+    c: Chunk<'_, I, W>,
 ) {
+    let Chunk { pos, nrm, idx, val, out_p, out_n, .. } = c;
     let rows = pos.iter().zip(idx.chunks_exact(K)).zip(val.chunks_exact(K)).zip(out_p.iter_mut());
     if N {
         for ((((p, ic), wc), op), (n, on)) in rows.zip(nrm.iter().zip(out_n.iter_mut())) {
@@ -190,17 +210,11 @@ fn cof3(s: &[f32; 12], n: [f32; 3]) -> [f32; 3] {
 }
 
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn kernel_stretch<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     (dq, stretch): (&[Dq8], &[Stretch12]),
-    _start: usize,
-    pos: &[[f32; 3]],
-    nrm: &[[f32; 3]],
-    idx: &[I],
-    val: &[W],
-    out_p: &mut [[f32; 3]],
-    out_n: &mut [[f32; 3]],
+    c: Chunk<'_, I, W>,
 ) {
+    let Chunk { pos, nrm, idx, val, out_p, out_n, .. } = c;
     let rows = pos.iter().zip(idx.chunks_exact(K)).zip(val.chunks_exact(K)).zip(out_p.iter_mut());
     if N {
         for ((((p, ic), wc), op), (n, on)) in rows.zip(nrm.iter().zip(out_n.iter_mut())) {

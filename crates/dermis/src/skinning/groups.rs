@@ -3,7 +3,7 @@
 //! The general LBS kernel reads each influence's 64-byte palette matrix from memory, then
 //! transposes sixteen blended matrices to apply them: ten loads and four shuffles per vertex,
 //! so it runs out of load slots before the memory bus is busy. Here the mesh is cut, once, into
-//! *blocks*: runs of whole 16-vertex groups, inside one chunk of [`super::engine::par_vertices`],
+//! *blocks*: runs of whole 16-vertex groups, inside one chunk of [`super::kernel::par_vertices`],
 //! whose non-zero influences touch at most [`SLOTS`] joints. Per frame, each block gathers its
 //! joints' twelve matrix entries into twelve pairs of 512-bit tables, and a vertex's influence
 //! then picks its entry from the tables by a register permute with the joint's slot (0..32) as
@@ -20,7 +20,7 @@
 
 use rayon::prelude::*;
 
-use crate::skinning::engine::{chunk_len, WeightsView};
+use crate::skinning::kernel::{chunk_len, WeightsView};
 use crate::skinning::layout::{JointIndex, WeightTable, WeightValue};
 
 /// Vertices per group: one 512-bit register of f32.

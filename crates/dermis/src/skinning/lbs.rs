@@ -14,14 +14,52 @@
 //! The hand-vectorised kernels are in `avx2.rs`; on AVX-512 hosts, positions-only LBS runs
 //! most vertices through register tables instead (`groups.rs`).
 
-use super::engine::{apply_affine, blend, cross, dispatch, normalize3, with_k, Affine16, Inputs, Isa};
+use glam::Mat4;
+
 use super::groups::Groups;
+use super::kernel::{apply_affine, blend, cross, dispatch, fill_affine, normalize3, with_k, Affine16, Chunk, Inputs, Isa, Needs, Scratch, SkinMethod};
+use crate::error::Result;
 use crate::skinning::layout::{JointIndex, WeightValue};
+
+/// LBS's precomputation: the register blocks ([`super::groups`]), built on AVX-512 hosts for
+/// positions only.
+#[derive(Debug)]
+pub(crate) struct Lbs {
+    groups: Option<Groups>,
+}
+
+impl SkinMethod for Lbs {
+    fn prepare(inputs: &Inputs<'_>, num_joints: usize, _faces: Option<&[[u32; 3]]>) -> Result<Self> {
+        #[cfg(target_arch = "x86_64")]
+        if inputs.isa == Isa::Avx512 && inputs.normals.is_none() {
+            return Ok(Lbs { groups: Some(Groups::new(&inputs.weights, inputs.positions.len(), num_joints)) });
+        }
+        let _ = (inputs, num_joints);
+        Ok(Lbs { groups: None })
+    }
+
+    fn needs(&self) -> Needs {
+        Needs::Affine
+    }
+
+    fn skin_frame(&self, inputs: &Inputs<'_>, transforms: &[Mat4], scratch: &mut Scratch, out_positions: &mut [[f32; 3]], out_normals: Option<&mut [[f32; 3]]>) {
+        fill_affine(transforms, &mut scratch.affine);
+        run(inputs, &scratch.affine, self.groups.as_ref(), out_positions, out_normals);
+    }
+
+    fn register_tables(&self, isa: Isa) -> Option<(usize, usize)> {
+        match (isa, &self.groups) {
+            #[cfg(target_arch = "x86_64")]
+            (Isa::Avx512, Some(g)) => Some((g.covered(), g.bytes_per_vertex())),
+            _ => None,
+        }
+    }
+}
 
 /// Skins all vertices with the LBS palette `[J]`.
 /// `groups`, built for AVX-512 hosts without normals, sends most vertices to the register-table
 /// kernel ([`super::groups`]).
-pub(crate) fn run(inputs: &Inputs<'_>, palette: &[Affine16], groups: Option<&Groups>, out_positions: &mut [[f32; 3]], out_normals: Option<&mut [[f32; 3]]>) {
+fn run(inputs: &Inputs<'_>, palette: &[Affine16], groups: Option<&Groups>, out_positions: &mut [[f32; 3]], out_normals: Option<&mut [[f32; 3]]>) {
     match inputs.isa {
         #[cfg(target_arch = "x86_64")]
         Isa::Avx2 | Isa::Avx512 => dispatch!(inputs, out_positions, out_normals, kernel_simd, (palette, inputs.isa, groups)),
@@ -34,32 +72,25 @@ pub(crate) fn run(inputs: &Inputs<'_>, palette: &[Affine16], groups: Option<&Gro
 /// [`super::avx2::lbs_register_block`].
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn kernel_simd<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     (palette, isa, groups): (&[Affine16], Isa, Option<&Groups>),
-    start: usize,
-    pos: &[[f32; 3]],
-    nrm: &[[f32; 3]],
-    idx: &[I],
-    val: &[W],
-    out_p: &mut [[f32; 3]],
-    out_n: &mut [[f32; 3]],
+    mut c: Chunk<'_, I, W>,
 ) {
     // SAFETY: dispatched only for `Isa::Avx2` and `Isa::Avx512`, each detected at run time;
     // indices validated < J.
     unsafe {
         if let (Isa::Avx512, Some(groups), false) = (isa, groups, N) {
-            for b in groups.blocks_in(start, start + pos.len()) {
-                let r = b.start - start..b.start - start + b.len;
+            for b in groups.blocks_in(c.start, c.start + c.pos.len()) {
+                let r = b.start - c.start..b.start - c.start + b.len;
                 match &b.registers {
-                    Some((first, offsets)) => super::avx2::lbs_register_block::<K, W>(palette, offsets, groups.slots(*first), groups.values::<W>(*first), &pos[r.clone()], &mut out_p[r]),
-                    None => super::avx2::lbs_avx512::<K, N, I, W>(palette, &pos[r.clone()], nrm, &idx[r.start * K..r.end * K], &val[r.start * K..r.end * K], &mut out_p[r], out_n),
+                    Some((first, offsets)) => super::avx2::lbs_register_block::<K, W>(palette, offsets, groups.slots(*first), groups.values::<W>(*first), &c.pos[r.clone()], &mut c.out_p[r]),
+                    None => super::avx2::lbs_avx512::<K, N, I, W>(palette, c.block::<K, N>(r)),
                 }
             }
         } else if isa == Isa::Avx512 {
-            super::avx2::lbs_avx512::<K, N, I, W>(palette, pos, nrm, idx, val, out_p, out_n)
+            super::avx2::lbs_avx512::<K, N, I, W>(palette, c)
         } else {
-            super::avx2::lbs::<K, N, I, W>(palette, pos, nrm, idx, val, out_p, out_n)
+            super::avx2::lbs::<K, N, I, W>(palette, c)
         }
     }
 }
@@ -78,19 +109,13 @@ pub(crate) fn cofactor_normal(m: &[f32; 16], n: [f32; 3]) -> [f32; 3] {
     ])
 }
 
-/// One chunk: `pos`, `nrm`, `out_*` are `[m]`, `idx`/`val` `[m·K]`.
+/// One chunk by the portable kernel.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn kernel<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     (palette,): (&[Affine16],),
-    _start: usize,
-    pos: &[[f32; 3]],
-    nrm: &[[f32; 3]],
-    idx: &[I],
-    val: &[W],
-    out_p: &mut [[f32; 3]],
-    out_n: &mut [[f32; 3]],
+    c: Chunk<'_, I, W>,
 ) {
+    let Chunk { pos, nrm, idx, val, out_p, out_n, .. } = c;
     let rows = pos.iter().zip(idx.chunks_exact(K)).zip(val.chunks_exact(K)).zip(out_p.iter_mut());
     if N {
         for ((((p, ic), wc), op), (n, on)) in rows.zip(nrm.iter().zip(out_n.iter_mut())) {

@@ -1,21 +1,37 @@
 //! Skinning: deform a mesh by its skeleton every frame.
 //!
-//! Four methods behind one contract ([`Skinner`], see [`engine`]): [`Method::Lbs`] ([`lbs`]),
+//! Four methods behind one contract ([`Skinner`]): [`Method::Lbs`] ([`lbs`]),
 //! [`Method::Dqs`] ([`dqs`]), [`Method::Sbs`] ([`sbs`]) and [`Method::Cor`] ([`cor`]). Batch
 //! ([`Skinner::skin_batch`]) and streaming ([`Skinner::skin_stream`]) entry points; standard or
-//! quantised weights ([`layout`]).
+//! quantised weights ([`layout`]); portable or vectorised kernels ([`Kernels`]).
+//!
+//! # Layering
+//! Three floors, each importing only from the ones below it:
+//! 1. the ground floor, `kernel`: palette entry types and the frame's [`Scratch`], the kernels'
+//!    views of the mesh and of one chunk of it, instruction-set dispatch, chunking and threads,
+//!    and the interface a method implements (`SkinMethod`); beside it the weight layouts
+//!    ([`layout`]) and the hand-vectorised x86-64 kernels (`avx2`, with LBS's register blocks
+//!    in `groups`);
+//! 2. the method files ([`lbs`], [`dqs`], [`sbs`], [`cor`]): each owns its precomputation,
+//!    its palettes, its frame function and its kernels;
+//! 3. the skinner, `skinner`: [`Method`], [`Skinner`], validation and the batch and
+//!    streaming entry points, which hand each frame to the method's file through its
+//!    interface, once per frame.
+//!
+//! A new method is a new file implementing that interface and one line in [`Method`]'s list.
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
 pub mod cor;
 pub mod dqs;
-pub mod engine;
 #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 mod groups;
+mod kernel;
 pub mod layout;
 pub mod lbs;
-pub mod probe;
 pub mod sbs;
+mod skinner;
 
-pub use engine::{on_this_thread, skinning_transforms, transforms_to_f32, Method, Scratch, SkinWeights, Skinner, HANDOFF_VERTICES, MAX_JOINTS};
+pub use kernel::{on_this_thread, Scratch, HANDOFF_VERTICES, MAX_JOINTS};
 pub use layout::{CompactWeights, Precision};
+pub use skinner::{skinning_transforms, transforms_to_f32, Kernels, Method, SkinWeights, Skinner};

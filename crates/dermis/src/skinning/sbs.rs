@@ -26,12 +26,13 @@ use glam::{DMat3, DVec3, Mat4};
 use rayon::prelude::*;
 
 use super::cor::{blend_rotation, rotate_about};
-use super::engine::{blend, dispatch, rotate, with_k, Affine16, Inputs, Isa, WeightsView, Q4};
+use super::kernel::{blend, dispatch, with_k, rotate, Affine16, Chunk, Inputs, Isa, Needs, Scratch, SkinMethod, WeightsView, Q4};
+use crate::error::Result;
 use crate::skinning::layout::{JointIndex, WeightValue};
 
 /// The distinct influence sets of a mesh.
 #[derive(Debug, Clone)]
-pub(crate) struct BoneSets {
+struct BoneSets {
     /// Set of each vertex `[n]`.
     set_of_vertex: Vec<u32>,
     /// Joints of each set, CSR: `joints[offsets[s]..offsets[s+1]]`, ascending.
@@ -103,11 +104,36 @@ impl BoneSets {
     }
 }
 
+/// SBS's precomputation: the mesh's bone sets.
+#[derive(Debug)]
+pub(crate) struct Sbs {
+    sets: BoneSets,
+}
+
+impl SkinMethod for Sbs {
+    fn prepare(inputs: &Inputs<'_>, _num_joints: usize, _faces: Option<&[[u32; 3]]>) -> Result<Self> {
+        Ok(Sbs { sets: BoneSets::new(inputs.positions, &inputs.weights) })
+    }
+
+    fn needs(&self) -> Needs {
+        Needs::Rigid
+    }
+
+    /// CoR's palettes (the vectorised kernel is CoR's, with each vertex's centre its set's) and
+    /// this frame's set centres.
+    fn skin_frame(&self, inputs: &Inputs<'_>, transforms: &[Mat4], scratch: &mut Scratch, out_positions: &mut [[f32; 3]], out_normals: Option<&mut [[f32; 3]]>) {
+        super::cor::fill_palettes(inputs, transforms, scratch);
+        self.sets.centres(transforms, &mut scratch.set_centres);
+        let palettes = Palettes { quats: &scratch.quats, affine: &scratch.affine, packed: &scratch.cor_packed, offsets: &scratch.offsets };
+        run(inputs, &self.sets, palettes, &scratch.set_centres, out_positions, out_normals);
+    }
+}
+
 /// The frame's palettes: `quats` and `affine` `[J]` for the portable kernel; CoR's `packed`
-/// palette `[2J]` ([`super::cor::fill_packed`]) and hemisphere table `offsets`
-/// ([`super::engine::hemisphere_offsets`]) for the hand-vectorised one.
+/// palette `[2J]` ([`super::cor::fill_palettes`]) and hemisphere table `offsets`
+/// ([`super::kernel::hemisphere_offsets`]) for the hand-vectorised one.
 #[derive(Clone, Copy)]
-pub(crate) struct Palettes<'a> {
+struct Palettes<'a> {
     pub quats: &'a [Q4],
     pub affine: &'a [Affine16],
     pub packed: &'a [Affine16],
@@ -115,7 +141,7 @@ pub(crate) struct Palettes<'a> {
 }
 
 /// Skins all vertices about their set's centre, `set_centres` `[sets]` ([`BoneSets::centres`]).
-pub(crate) fn run(
+fn run(
     inputs: &Inputs<'_>,
     sets: &BoneSets,
     palettes: Palettes<'_>,
@@ -145,51 +171,30 @@ const CENTRE_BLOCK: usize = 256;
 /// per-vertex array, which the kernel reads as its centres of rotation.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn kernel_simd<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     (packed, quats, offsets, set_of_vertex, set_centres, isa): (&[Affine16], &[Q4], &[u32], &[u32], &[[f32; 3]], Isa),
-    start: usize,
-    pos: &[[f32; 3]],
-    nrm: &[[f32; 3]],
-    idx: &[I],
-    val: &[W],
-    out_p: &mut [[f32; 3]],
-    out_n: &mut [[f32; 3]],
+    mut c: Chunk<'_, I, W>,
 ) {
-    let sets = &set_of_vertex[start..start + pos.len()];
+    let sets = &set_of_vertex[c.start..c.start + c.pos.len()];
     let mut centres = [[0.0f32; 3]; CENTRE_BLOCK];
-    for b0 in (0..pos.len()).step_by(CENTRE_BLOCK) {
-        let b1 = (b0 + CENTRE_BLOCK).min(pos.len());
-        for (c, s) in centres.iter_mut().zip(&sets[b0..b1]) {
+    for b0 in (0..c.pos.len()).step_by(CENTRE_BLOCK) {
+        let b1 = (b0 + CENTRE_BLOCK).min(c.pos.len());
+        for (centre, s) in centres.iter_mut().zip(&sets[b0..b1]) {
             // SAFETY: set ids are built with the centres table, one entry per set.
-            *c = unsafe { *set_centres.get_unchecked(*s as usize) };
+            *centre = unsafe { *set_centres.get_unchecked(*s as usize) };
         }
-        let (nrm, out_n) = if N { (&nrm[b0..b1], &mut out_n[b0..b1]) } else { (&[][..], &mut [][..]) };
-        super::cor::kernel_simd::<K, N, I, W>(
-            (packed, quats, offsets, &centres[..b1 - b0], isa),
-            0,
-            &pos[b0..b1],
-            nrm,
-            &idx[b0 * K..b1 * K],
-            &val[b0 * K..b1 * K],
-            &mut out_p[b0..b1],
-            out_n,
-        );
+        // The block's centres are gathered from index 0, so CoR's kernel reads them from 0.
+        let block = Chunk { start: 0, ..c.block::<K, N>(b0..b1) };
+        super::cor::kernel_simd::<K, N, I, W>((packed, quats, offsets, &centres[..b1 - b0], isa), block);
     }
 }
 
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn kernel<const K: usize, const N: bool, I: JointIndex, W: WeightValue>(
     (quats, affine, set_of_vertex, set_centres): (&[Q4], &[Affine16], &[u32], &[[f32; 3]]),
-    start: usize,
-    pos: &[[f32; 3]],
-    nrm: &[[f32; 3]],
-    idx: &[I],
-    val: &[W],
-    out_p: &mut [[f32; 3]],
-    out_n: &mut [[f32; 3]],
+    c: Chunk<'_, I, W>,
 ) {
+    let Chunk { start, pos, nrm, idx, val, out_p, out_n } = c;
     let sets = &set_of_vertex[start..start + pos.len()];
     // SAFETY: set ids are built with the centres table, one entry per set.
     let centre = |s: &u32| unsafe { *set_centres.get_unchecked(*s as usize) };
