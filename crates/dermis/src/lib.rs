@@ -32,5 +32,7 @@ pub mod metrics;
 pub mod render;
 pub mod retarget;
 pub mod job;
+#[cfg(feature = "support")]
+pub mod support;
 
 pub use error::{Error, Result};
