@@ -1,7 +1,7 @@
 //! Skin-weight methods and weight metrics: `compute_weights_arrays`, `weight_metrics_arrays`
 //! (the Python layer wraps them as `dermis.compute_weights` / `dermis.weight_metrics`).
 
-use dermis::character::Mesh;
+use dermis::mesh::Mesh;
 use dermis::weights::metrics::{agreement, smoothness, stability_with};
 use dermis::weights::{bones_for, influences_for_bones, post, Influences, Method, PostOptions, WeightOptions, Weights};
 use glam::Vec3;

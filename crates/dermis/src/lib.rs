@@ -7,14 +7,19 @@
 //! | module | what it holds |
 //! |---|---|
 //! | [`math`] | rigid transforms, Euler angles, quaternions and dual quaternions |
+//! | [`mesh`] | the triangle [`mesh::Mesh`], its validation, normals, topology and bounding-box tree; the [`mesh::Weights`] data type |
 //! | [`skeleton`] | the joint hierarchy shared by motions and characters, and forward kinematics |
 //! | [`motion`] | Acclaim ASF/AMC and BVH readers/writers, the [`motion::Motion`] model |
-//! | [`character`] | meshes, rigs and their file formats |
-//! | [`weights`] | skin weights: the [`weights::Weights`] type and the methods that compute them |
+//! | [`character`] | characters (a mesh bound to a skeleton) and their file formats |
+//! | [`weights`] | the methods that compute skin weights, and their quality measures |
 //! | [`skinning`] | the deformation kernels: LBS, DQS, SBS, CoR |
 //! | [`metrics`] | deformation quality measures (volume, smoothness, collapse, distortion, jitter) |
 //! | [`render`] | headless previews: a deterministic software rasteriser and colour maps |
 //! | [`retarget`] | posture matching: a motion's joint rotations put onto a character's skeleton |
+//!
+//! Layers, bottom up (a module imports only from layers below it or its own): `math`, `mesh`
+//! → `skeleton` → `motion`, `character` (formats) → `weights`, `skinning`, `metrics`,
+//! `render`, `retarget` → `job`.
 //!
 //! Conventions: lengths in metres where a format allows conversion, right-handed, Y up;
 //! matrices are column-major glam matrices acting on column vectors (`M * v`).
@@ -22,6 +27,7 @@
 pub mod atomic;
 pub mod error;
 pub mod math;
+pub mod mesh;
 pub mod skeleton;
 pub mod motion;
 pub mod character;

@@ -51,10 +51,11 @@ use glam::Vec3;
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
+use crate::mesh::connected_components;
 use crate::weights::bones::Bones;
-use crate::weights::bvh::TriangleBvh;
 use crate::weights::post::Influences;
-use crate::weights::surface::{components, cotangent_laplacian};
+use crate::weights::surface::cotangent_laplacian;
+use crate::weights::visibility::Occluders;
 
 /// Options of [`bone_heat`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -91,7 +92,7 @@ pub(crate) struct Source {
 }
 
 /// For every vertex: the nearest visible bone segment(s) (see module docs).
-pub(crate) fn visible_sources(positions: &[Vec3], faces: &[[u32; 3]], bones: &Bones, options: &HeatOptions, bvh: &TriangleBvh) -> Vec<Source> {
+pub(crate) fn visible_sources(positions: &[Vec3], faces: &[[u32; 3]], bones: &Bones, options: &HeatOptions, bvh: &Occluders) -> Vec<Source> {
     let nseg = bones.segments.len();
     positions
         .par_iter()
@@ -152,11 +153,11 @@ pub fn bone_heat(positions: &[Vec3], faces: &[[u32; 3]], bones: &Bones, options:
     }
     let n = positions.len();
     let lap = cotangent_laplacian(positions, faces);
-    let bvh = TriangleBvh::build(positions, faces);
+    let bvh = Occluders::build(positions, faces);
     let mut sources = visible_sources(positions, faces, bones, options, &bvh);
 
     // Pieces where nobody sees a bone fall back to the nearest segment, visibility ignored.
-    let (component, count) = components(n, faces);
+    let (component, count) = connected_components(n, faces);
     let mut piece_sees = vec![false; count];
     for (v, s) in sources.iter().enumerate() {
         piece_sees[component[v] as usize] |= s.distance.is_some();

@@ -46,11 +46,11 @@
 
 use glam::Vec3;
 
-use crate::character::Mesh;
 use crate::error::{Error, Result};
+use crate::mesh::{validate, DegenerateFaces, Mesh};
 use crate::skeleton::Skeleton;
 use crate::weights::post::Influences;
-use crate::weights::surface::{cotangent_laplacian, mean_edge_length, subdivide_midpoint, validate_mesh};
+use crate::weights::surface::{cotangent_laplacian, mean_edge_length, subdivide_midpoint};
 use crate::weights::{compute_weights, Method, WeightOptions, Weights};
 
 fn check_vertices(w: &Weights, n: usize, what: &str) -> Result<()> {
@@ -67,7 +67,7 @@ fn rows(w: &Weights) -> Influences {
 
 /// Weight smoothness `S ∈ [0, 1]` (module docs) of `weights` on the mesh.
 pub fn smoothness(positions: &[Vec3], faces: &[[u32; 3]], weights: &Weights) -> Result<f64> {
-    validate_mesh(positions, faces)?;
+    validate(positions, faces, DegenerateFaces::Allow, "mesh")?;
     check_vertices(weights, positions.len(), "smoothness")?;
     let lap = cotangent_laplacian(positions, faces);
     let r = rows(weights);

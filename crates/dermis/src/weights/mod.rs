@@ -2,7 +2,9 @@
 //! measures of how good they are.
 //!
 //! [`Weights`] is a dense fixed-K layout (K influences per vertex, padded with weight 0 on
-//! joint 0), the layout the skinning kernels read without branches.
+//! joint 0), the layout the skinning kernels read without branches. The type itself lives in
+//! the bottom layer ([`crate::mesh::Weights`], re-exported here) so that characters can store
+//! painted weights without depending on this module.
 //!
 //! # Computing weights
 //!
@@ -25,12 +27,12 @@
 
 use glam::Vec3;
 
-use crate::character::{Character, Mesh};
+use crate::character::Character;
 use crate::error::{Error, Result};
+use crate::mesh::{DegenerateFaces, Mesh};
 use crate::skeleton::Skeleton;
 
 pub mod bones;
-mod bvh;
 pub mod closest;
 pub mod ebb;
 pub mod heat;
@@ -38,71 +40,14 @@ pub mod metrics;
 pub mod post;
 pub mod projection;
 pub mod surface;
+mod visibility;
 
 pub use bones::{Bone, Bones};
 pub use heat::HeatOptions;
 pub use post::{Influences, PostOptions};
-
-/// Sparse skin weights with a fixed number `k` of influences per vertex.
-///
-/// `indices[v*k + i]` is the joint of the `i`-th influence of vertex `v`, `values[v*k + i]` its
-/// weight. Unused slots hold joint 0 with weight 0.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Weights {
-    /// Influences per vertex, 1..=8.
-    pub k: usize,
-    /// Joint indices `[n·k]`.
-    pub indices: Vec<u32>,
-    /// Weights `[n·k]`.
-    pub values: Vec<f32>,
-}
-
-/// The largest number of influences per vertex dermis supports.
-pub const MAX_INFLUENCES: usize = 8;
-
-impl Weights {
-    /// Builds weights, checking shapes, that every value is finite and non-negative and that
-    /// every index is below `num_joints`.
-    pub fn new(k: usize, indices: Vec<u32>, values: Vec<f32>, num_joints: usize) -> Result<Self> {
-        let w = Weights { k, indices, values };
-        w.validate(num_joints)?;
-        Ok(w)
-    }
-
-    /// Number of vertices.
-    pub fn num_vertices(&self) -> usize {
-        self.values.len().checked_div(self.k).unwrap_or(0)
-    }
-
-    /// Checks the contract documented on the type.
-    pub fn validate(&self, num_joints: usize) -> Result<()> {
-        if self.k == 0 || self.k > MAX_INFLUENCES {
-            return Err(Error::invalid("weights", format!("k = {} influences per vertex; dermis supports 1 to {MAX_INFLUENCES}", self.k)));
-        }
-        if self.indices.len() != self.values.len() || !self.values.len().is_multiple_of(self.k) {
-            return Err(Error::invalid(
-                "weights",
-                format!("{} indices and {} values do not form [n, {}] arrays", self.indices.len(), self.values.len(), self.k),
-            ));
-        }
-        for (i, (&j, &w)) in self.indices.iter().zip(&self.values).enumerate() {
-            let (v, slot) = (i / self.k, i % self.k);
-            if !w.is_finite() || w < 0.0 {
-                return Err(Error::invalid(format!("weights.values[{v}, {slot}]"), format!("weight {w} is not a finite non-negative number")));
-            }
-            if j as usize >= num_joints {
-                return Err(Error::invalid(format!("weights.indices[{v}, {slot}]"), format!("joint {j} does not exist (the skeleton has {num_joints})")));
-            }
-        }
-        Ok(())
-    }
-
-    /// The weights of vertex `v`: `(indices, values)`, each of length `k`.
-    pub fn vertex(&self, v: usize) -> (&[u32], &[f32]) {
-        let r = v * self.k..(v + 1) * self.k;
-        (&self.indices[r.clone()], &self.values[r])
-    }
-}
+/// The weight data type, defined in the bottom layer; re-exported so `dermis::weights::Weights`
+/// keeps working.
+pub use crate::mesh::{Weights, MAX_INFLUENCES};
 
 /// A weight method (see the table in the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -204,7 +149,7 @@ pub fn bind_positions(character: &Character) -> Vec<Vec3> {
 /// Raw (not post-processed) influences of an automatic method on given bones.
 /// `progress(done, total)` is called during long solves (bone heat).
 pub fn influences_for_bones(mesh: &Mesh, bones: &Bones, method: Method, options: &WeightOptions, progress: Option<&(dyn Fn(usize, usize) + Sync)>) -> Result<Influences> {
-    surface::validate_mesh(&mesh.positions, &mesh.faces)?;
+    mesh.validate(DegenerateFaces::Allow)?;
     let p = &mesh.positions;
     match method {
         Method::Ebb => ebb::extended_bounding_box(p, bones),

@@ -1,5 +1,6 @@
-//! Surface operators shared by the weight methods and the weight metrics: input validation,
-//! connected pieces, vertex areas and the clamped cotangent Laplacian.
+//! Surface operators shared by the weight methods and the weight metrics: vertex areas, the
+//! clamped cotangent Laplacian, mean edge length and midpoint subdivision. (Validation,
+//! edges and connected pieces are the mesh layer's: [`crate::mesh`].)
 //!
 //! # The cotangent Laplacian used everywhere in dermis
 //!
@@ -23,26 +24,10 @@
 
 use glam::Vec3;
 
-use crate::error::{Error, Result};
+use crate::mesh::edges;
 
-/// Checks that every position is finite and every face index is in range.
-pub fn validate_mesh(positions: &[Vec3], faces: &[[u32; 3]]) -> Result<()> {
-    if positions.is_empty() {
-        return Err(Error::invalid("mesh.positions", "the mesh has no vertices"));
-    }
-    if let Some(v) = positions.iter().position(|p| !p.is_finite()) {
-        return Err(Error::invalid(format!("mesh.positions[{v}]"), format!("position {} is not finite", positions[v])));
-    }
-    let n = positions.len();
-    for (f, face) in faces.iter().enumerate() {
-        for (c, &i) in face.iter().enumerate() {
-            if i as usize >= n {
-                return Err(Error::invalid(format!("mesh.faces[{f}][{c}]"), format!("vertex {i} does not exist (the mesh has {n})")));
-            }
-        }
-    }
-    Ok(())
-}
+/// Connected pieces, now [`crate::mesh::connected_components`]; re-exported under the old name.
+pub use crate::mesh::connected_components as components;
 
 /// A symmetric sparse operator in coordinate form: off-diagonal edges `(i, j, c_ij)` with
 /// `i < j`, each edge once, plus the per-vertex barycentric area.
@@ -116,53 +101,13 @@ pub fn cotangent_laplacian(positions: &[Vec3], faces: &[[u32; 3]]) -> Laplacian 
     Laplacian { edges, areas }
 }
 
-/// Connected pieces of the mesh (vertices joined by faces): `component[v]` in `0..count`.
-/// A vertex used by no face is a piece of its own.
-pub fn components(n: usize, faces: &[[u32; 3]]) -> (Vec<u32>, usize) {
-    let mut parent: Vec<u32> = (0..n as u32).collect();
-    fn find(parent: &mut [u32], mut x: u32) -> u32 {
-        while parent[x as usize] != x {
-            parent[x as usize] = parent[parent[x as usize] as usize];
-            x = parent[x as usize];
-        }
-        x
-    }
-    for f in faces {
-        for (a, b) in [(f[0], f[1]), (f[1], f[2])] {
-            let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
-            if ra != rb {
-                parent[ra.max(rb) as usize] = ra.min(rb);
-            }
-        }
-    }
-    let mut label = vec![u32::MAX; n];
-    let mut component = vec![0u32; n];
-    let mut count = 0usize;
-    for v in 0..n {
-        let r = find(&mut parent, v as u32) as usize;
-        if label[r] == u32::MAX {
-            label[r] = count as u32;
-            count += 1;
-        }
-        component[v] = label[r];
-    }
-    (component, count)
-}
-
 /// Mean length of the distinct edges of the faces (0 for a mesh without faces).
 pub fn mean_edge_length(positions: &[Vec3], faces: &[[u32; 3]]) -> f64 {
-    let mut edges: Vec<(u32, u32)> = faces
-        .iter()
-        .flat_map(|f| [(f[0], f[1]), (f[1], f[2]), (f[2], f[0])])
-        .filter(|(a, b)| a != b)
-        .map(|(a, b)| (a.min(b), a.max(b)))
-        .collect();
-    edges.sort_unstable();
-    edges.dedup();
+    let edges = edges(faces);
     if edges.is_empty() {
         return 0.0;
     }
-    edges.iter().map(|&(a, b)| (positions[a as usize] - positions[b as usize]).length() as f64).sum::<f64>() / edges.len() as f64
+    edges.iter().map(|&[a, b]| (positions[a as usize] - positions[b as usize]).length() as f64).sum::<f64>() / edges.len() as f64
 }
 
 /// Midpoint subdivision: every triangle becomes four. The original vertices keep their
@@ -245,13 +190,5 @@ pub(crate) mod tests {
         assert_eq!(sf.len(), 4 * f.len());
         assert_eq!(sp.len(), grid(4).0.len());
         assert_eq!(&sp[..p.len()], &p[..]);
-    }
-
-    #[test]
-    fn rejects_bad_indices_and_nan() {
-        let err = validate_mesh(&[Vec3::ZERO], &[[0, 0, 5]]).unwrap_err().to_string();
-        assert!(err.contains("mesh.faces[0][2]"), "{err}");
-        let err = validate_mesh(&[Vec3::NAN], &[]).unwrap_err().to_string();
-        assert!(err.contains("mesh.positions[0]"), "{err}");
     }
 }
