@@ -1,11 +1,9 @@
 //! `dermis.deformation_metrics`, `dermis.two_bone_cylinder`, `dermis.joints_of_interest` and
 //! `dermis.joint_regions`: the deformation quality measures of `dermis::metrics`.
 
-use dermis::metrics::{
-    deformation_report, joint_regions, joints_of_interest, two_bone_cylinder, BoundMesh, CylinderSpec, DeformationReport, Intersections,
-    JointSpec, ReportOptions,
-};
+use dermis::metrics::{deformation_report, joint_regions, joints_of_interest, BoundMesh, DeformationReport, Intersections, JointSpec, ReportOptions};
 use dermis::skeleton::Skeleton;
+use dermis::support::fixtures::{two_bone_cylinder, CylinderSpec};
 use glam::{DMat4, Vec3};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{AllowTypeChange, IntoPyArray, PyArrayLike2, PyArrayLikeDyn, PyUntypedArrayMethods};

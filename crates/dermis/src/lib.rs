@@ -19,7 +19,8 @@
 //!
 //! Layers, bottom up (a module imports only from layers below it or its own): `math`, `mesh`
 //! → `skeleton` → `motion`, `character` (formats) → `weights`, `skinning`, `metrics`,
-//! `render`, `retarget` → `job`.
+//! `render`, `retarget` → `job`. Test subjects live in `support`, behind the `support`
+//! feature.
 //!
 //! Conventions: lengths in metres where a format allows conversion, right-handed, Y up;
 //! matrices are column-major glam matrices acting on column vectors (`M * v`).
@@ -36,5 +37,7 @@ pub mod skinning;
 pub mod metrics;
 pub mod render;
 pub mod retarget;
+#[cfg(feature = "support")]
+pub mod support;
 
 pub use error::{Error, Result};

@@ -3,12 +3,12 @@
 
 mod common;
 
-use dermis::metrics::bvh::{count_self_intersections, triangles_intersect};
+use dermis::mesh::{edges, Adjacency};
 use dermis::metrics::deformation::*;
-use dermis::metrics::fixtures::uv_sphere;
-use dermis::metrics::mesh_ops::{edges, Adjacency};
+use dermis::metrics::intersection::{count_self_intersections, triangles_intersect};
 use dermis::metrics::*;
 use dermis::skeleton::Skeleton;
+use dermis::support::fixtures::{two_bone_cylinder, uv_sphere, Cylinder, CylinderSpec};
 use glam::{DMat4, DQuat, DVec3, Vec3};
 
 /// A rigid motion used throughout: rotation about a skew axis, then a translation.

@@ -5,14 +5,15 @@
 //! the faces whose three vertices are all in `R`; `E(R)` the edges of `F(R)`. Results are in
 //! percent unless said otherwise; every sum is evaluated in f64.
 //!
-//! The functions here assume valid input (finite positions, in-range indices); validate with
-//! [`super::mesh_ops::validate_mesh`] first, or go through [`super::report::deformation_report`],
-//! which validates everything once.
+//! The functions here assume valid input (finite positions, in-range indices, no face
+//! repeating a vertex); validate with [`crate::mesh::validate`] and
+//! [`DegenerateFaces::Reject`](crate::mesh::DegenerateFaces::Reject) first, or go through
+//! [`super::report::deformation_report`], which validates everything once.
 
 use glam::{DMat4, DVec3, Vec3};
 
 use super::mesh_ops::{d, mean, normalised_laplacian, percentile, signed_volume, triangle_area, Adjacency};
-use crate::weights::Weights;
+use crate::mesh::Weights;
 
 /// Whole-mesh volume retention, percent:
 ///
@@ -229,9 +230,9 @@ pub fn distortion(rest: &[Vec3], posed: &[Vec3], edges: &[[u32; 2]], all_faces: 
 
 /// Self-intersecting triangle pairs of the posed mesh involving at least one of `faces`
 /// (indices; all when `None`): pairs sharing a vertex excluded, each pair once, touching
-/// counts (Möller 1997, over a box tree; see [`super::bvh`]).
+/// counts (Möller 1997, over a box tree; see [`super::intersection`]).
 pub fn self_intersections(posed: &[Vec3], all_faces: &[[u32; 3]], faces: Option<&[u32]>) -> usize {
-    super::bvh::count_self_intersections(posed, all_faces, faces)
+    super::intersection::count_self_intersections(posed, all_faces, faces)
 }
 
 /// The bone each vertex follows most: the joint of its largest weight (first slot on ties).

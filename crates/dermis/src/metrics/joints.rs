@@ -7,7 +7,7 @@
 
 use crate::error::{Error, Result};
 use crate::skeleton::Skeleton;
-use crate::weights::Weights;
+use crate::mesh::Weights;
 
 /// The vertices around one joint.
 ///

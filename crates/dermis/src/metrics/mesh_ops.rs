@@ -1,46 +1,18 @@
-//! Mesh operations the measures share: input validation, signed volumes, edge lists, triangle
-//! areas, one-ring adjacency, the normalised uniform Laplacian and percentiles.
+//! Mesh operations the measures share: signed volumes, triangle areas, the normalised uniform
+//! Laplacian and percentiles. Validation, edge lists and one-ring adjacency are the mesh
+//! layer's ([`crate::mesh`]), re-exported here under their old paths.
 //!
 //! Everything is computed in f64 from the f32 positions, so that a measure's own rounding stays
 //! far below the differences it reports.
 
 use glam::{DVec3, Vec3};
 
-use crate::error::{Error, Result};
+pub use crate::mesh::{edges, validate_positions, Adjacency};
 
 /// `p` as f64.
 #[inline]
 pub fn d(p: Vec3) -> DVec3 {
     p.as_dvec3()
-}
-
-/// Checks a mesh: every position finite, every face index below `positions.len()`, no face
-/// repeating a vertex. `what` names the positions in errors (e.g. `rest`).
-pub fn validate_mesh(positions: &[Vec3], faces: &[[u32; 3]], what: &str) -> Result<()> {
-    validate_positions(positions, positions.len(), what)?;
-    let n = positions.len();
-    for (f, face) in faces.iter().enumerate() {
-        for (c, &v) in face.iter().enumerate() {
-            if v as usize >= n {
-                return Err(Error::invalid(format!("faces[{f}, {c}]"), format!("vertex {v} does not exist (the mesh has {n})")));
-            }
-        }
-        if face[0] == face[1] || face[1] == face[2] || face[0] == face[2] {
-            return Err(Error::invalid(format!("faces[{f}]"), format!("triangle {face:?} repeats a vertex")));
-        }
-    }
-    Ok(())
-}
-
-/// Checks that `positions` holds exactly `n` finite points; `what` names them in errors.
-pub fn validate_positions(positions: &[Vec3], n: usize, what: &str) -> Result<()> {
-    if positions.len() != n {
-        return Err(Error::invalid(what, format!("{} positions, expected {n} (one per rest vertex)", positions.len())));
-    }
-    if let Some(i) = positions.iter().position(|p| !p.is_finite()) {
-        return Err(Error::invalid(format!("{what}[{i}]"), format!("position {} is not finite", positions[i])));
-    }
-    Ok(())
 }
 
 /// Signed volume of the cones from `centre` to the triangles `faces`:
@@ -66,56 +38,6 @@ pub fn signed_volume<'a>(positions: &[Vec3], faces: impl IntoIterator<Item = &'a
 #[inline]
 pub fn triangle_area(a: DVec3, b: DVec3, c: DVec3) -> f64 {
     0.5 * (b - a).cross(c - a).length()
-}
-
-/// The undirected edges of `faces`, each once, as `[low, high]` vertex pairs, sorted.
-pub fn edges(faces: &[[u32; 3]]) -> Vec<[u32; 2]> {
-    let mut e: Vec<[u32; 2]> = faces
-        .iter()
-        .flat_map(|f| [[f[0], f[1]], [f[1], f[2]], [f[2], f[0]]])
-        .map(|[a, b]| if a < b { [a, b] } else { [b, a] })
-        .collect();
-    e.sort_unstable();
-    e.dedup();
-    e
-}
-
-/// One-ring neighbours of every vertex in compressed rows: the neighbours of `v` are
-/// `neighbours[offsets[v]..offsets[v + 1]]`.
-#[derive(Debug, Clone)]
-pub struct Adjacency {
-    /// `[n + 1]` row starts.
-    pub offsets: Vec<usize>,
-    /// Neighbour vertex indices, `[2 · edges]`.
-    pub neighbours: Vec<u32>,
-}
-
-impl Adjacency {
-    /// Builds the adjacency of `n` vertices from an edge list (see [`edges`]).
-    pub fn from_edges(n: usize, edges: &[[u32; 2]]) -> Self {
-        let mut offsets = vec![0usize; n + 1];
-        for &[a, b] in edges {
-            offsets[a as usize + 1] += 1;
-            offsets[b as usize + 1] += 1;
-        }
-        for i in 0..n {
-            offsets[i + 1] += offsets[i];
-        }
-        let mut fill = offsets.clone();
-        let mut neighbours = vec![0u32; offsets[n]];
-        for &[a, b] in edges {
-            neighbours[fill[a as usize]] = b;
-            fill[a as usize] += 1;
-            neighbours[fill[b as usize]] = a;
-            fill[b as usize] += 1;
-        }
-        Adjacency { offsets, neighbours }
-    }
-
-    /// The neighbours of `v`.
-    pub fn of(&self, v: usize) -> &[u32] {
-        &self.neighbours[self.offsets[v]..self.offsets[v + 1]]
-    }
 }
 
 /// The normalised uniform Laplacian of vertex `v` (dimensionless):
@@ -196,18 +118,6 @@ mod tests {
     }
 
     #[test]
-    fn edges_are_unique_and_adjacency_symmetric() {
-        let faces = [[0, 1, 2], [0, 2, 3]];
-        let e = edges(&faces);
-        assert_eq!(e, vec![[0, 1], [0, 2], [0, 3], [1, 2], [2, 3]]);
-        let adj = Adjacency::from_edges(4, &e);
-        let mut n0 = adj.of(0).to_vec();
-        n0.sort();
-        assert_eq!(n0, vec![1, 2, 3]);
-        assert_eq!(adj.of(1).len(), 2);
-    }
-
-    #[test]
     fn laplacian_of_flat_fan_is_zero() {
         // A vertex at the centre of a regular hexagon.
         let mut p = vec![Vec3::ZERO];
@@ -222,18 +132,5 @@ mod tests {
         p[0].z = 0.5;
         let want = 0.5 / (1.0f64 + 0.25).sqrt();
         assert!((normalised_laplacian(&p, &adj, 0) - want).abs() < 1e-6);
-    }
-
-    #[test]
-    fn validation_names_the_element() {
-        let p = [Vec3::ZERO, Vec3::X, Vec3::Y];
-        let e = validate_mesh(&p, &[[0, 1, 7]], "rest").unwrap_err().to_string();
-        assert!(e.contains("faces[0, 2]"), "{e}");
-        let e = validate_mesh(&p, &[[0, 1, 1]], "rest").unwrap_err().to_string();
-        assert!(e.contains("repeats"), "{e}");
-        let e = validate_mesh(&[Vec3::ZERO, Vec3::NAN], &[], "rest").unwrap_err().to_string();
-        assert!(e.contains("rest[1]"), "{e}");
-        let e = validate_positions(&p, 4, "posed").unwrap_err().to_string();
-        assert!(e.contains("expected 4"), "{e}");
     }
 }

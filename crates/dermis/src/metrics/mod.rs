@@ -10,23 +10,22 @@
 //! | volume retention about a joint | [`deformation::local_volume_retention`] | % | 100 |
 //! | surface smoothness | [`deformation::smoothness`] | % | 100 |
 //! | smallest cross-section radius | [`deformation::min_cross_section`] | % of rest | 100 |
-//! | self-intersecting triangle pairs | [`deformation::self_intersections`] | count | 0 |
+//! | self-intersecting triangle pairs | [`deformation::self_intersections`] ([`intersection`]) | count | 0 |
 //! | edge / area distortion, texture retention | [`deformation::distortion`] | % | 0 / 100 |
 //! | temporal jitter | [`deformation::jitter`] | ratio | 1 |
 //!
 //! Where they look: [`joints::joint_regions`] (the blend zone of each parent/child bone pair) and
 //! [`joints::joints_of_interest`] (knees, elbows, shoulders, forearm twist of a humanoid, found by
 //! name). [`report::deformation_report`] computes everything for a posed sequence, per frame and
-//! joint. [`fixtures`] builds the two-bone cylinder the tests and benchmarks share.
+//! joint. The two-bone cylinder the tests and benchmarks share is test support, behind the
+//! `support` feature (`dermis::support::fixtures`).
 
-pub mod bvh;
 pub mod deformation;
-pub mod fixtures;
+pub mod intersection;
 pub mod joints;
 pub mod mesh_ops;
 pub mod report;
 
 pub use deformation::Distortion;
-pub use fixtures::{two_bone_cylinder, Cylinder, CylinderSpec};
 pub use joints::{joint_regions, joints_of_interest, JointKind, JointOfInterest, JointRegion, Side};
 pub use report::{deformation_report, BoundMesh, DeformationReport, JointFrameReport, Intersections, JointSpec, MeshFrameReport, ReportOptions};

@@ -3,16 +3,15 @@
 use glam::{DMat4, DVec3, Vec3};
 use rayon::prelude::*;
 
-use super::bvh::MeshBvh;
 use super::deformation::{
     distortion, dominant_bones, jitter_ratio, jitter_sums, local_volume_retention, mean_edge_length, min_cross_section, region_faces, smoothness,
     volume_retention, Distortion, JointMotion,
 };
+use super::intersection::IntersectionTree;
 use super::joints::{joint_region, validate_joint, JointOfInterest, JointRegion};
-use super::mesh_ops::{edges, validate_mesh, validate_positions, Adjacency};
 use crate::error::{Error, Result};
+use crate::mesh::{edges, validate, validate_positions, Adjacency, DegenerateFaces, Weights};
 use crate::skeleton::Skeleton;
-use crate::weights::Weights;
 
 /// The bound character, as plain data.
 #[derive(Debug, Clone, Copy)]
@@ -191,7 +190,7 @@ pub fn deformation_report(
         .map(|f| {
             let p = frame(f);
             let whole = options.intersections == Intersections::All;
-            let bvh = whole.then(|| MeshBvh::new(p, mesh.faces));
+            let bvh = whole.then(|| IntersectionTree::new(p, mesh.faces));
             let interior = f > 0 && f + 1 < frames;
             let sums = |region: &[u32]| {
                 if interior {
@@ -232,7 +231,7 @@ pub fn deformation_report(
                         self_intersections: match (&bvh, options.intersections) {
                             (_, Intersections::None) => 0,
                             (Some(b), _) => b.count_self_intersections(Some(&pj.faces)),
-                            (None, _) => MeshBvh::near(p, mesh.faces, &pj.faces).count_self_intersections(Some(&pj.faces)),
+                            (None, _) => IntersectionTree::near(p, mesh.faces, &pj.faces).count_self_intersections(Some(&pj.faces)),
                         },
                         distortion: distortion(mesh.rest, p, &pj.edges, mesh.faces, &pj.faces),
                         jitter: if pj.region.vertices.is_empty() { f64::NAN } else { jitter_ratio(s.0, s.1) },
@@ -277,7 +276,7 @@ fn validate_and_prepare(
 ) -> Result<Vec<PreparedJoint>> {
     let n = mesh.rest.len();
     let nj = mesh.skeleton.len();
-    validate_mesh(mesh.rest, mesh.faces, "rest")?;
+    validate(mesh.rest, mesh.faces, DegenerateFaces::Reject, "rest")?;
     mesh.skeleton.validate()?;
     mesh.weights.validate(nj)?;
     if mesh.weights.num_vertices() != n {

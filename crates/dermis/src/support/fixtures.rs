@@ -1,12 +1,11 @@
 //! Procedural test and benchmark subjects with known answers: the two-bone cylinder (the
-//! classic skinning test limb) and a UV sphere.
+//! classic skinning test limb) and a UV sphere. (Formerly `metrics::fixtures`.)
 
 use glam::{DMat4, DVec3, Vec3};
 
-use crate::character::Mesh;
 use crate::error::{Error, Result};
+use crate::mesh::{Mesh, Weights};
 use crate::skeleton::Skeleton;
-use crate::weights::Weights;
 
 /// Shape of a [`two_bone_cylinder`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -155,7 +154,8 @@ pub fn uv_sphere(centre: Vec3, radius: f32, stacks: usize, sectors: usize) -> Re
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::metrics::mesh_ops::{edges, signed_volume};
+    use crate::mesh::edges;
+    use crate::metrics::mesh_ops::signed_volume;
 
     /// Every edge of a closed manifold mesh is used by exactly two faces, once each way.
     fn is_watertight(faces: &[[u32; 3]]) -> bool {

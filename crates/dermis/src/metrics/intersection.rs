@@ -1,6 +1,6 @@
-//! Self-intersection of a triangle mesh: a small axis-aligned bounding-box tree over the
-//! triangles, and the triangle–triangle test of Möller (1997), "A fast triangle-triangle
-//! intersection test", *Journal of Graphics Tools* 2(2).
+//! Self-intersection of a triangle mesh: the mesh layer's bounding-box tree
+//! ([`AabbTree`], f64) over the triangles, and the triangle–triangle test of Möller (1997),
+//! "A fast triangle-triangle intersection test", *Journal of Graphics Tools* 2(2).
 //!
 //! Triangles are closed sets: touching counts as intersecting. Pairs that share a vertex are
 //! never tested (neighbours always touch); on a clean, rigidly moved manifold mesh the count is
@@ -10,166 +10,44 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
 use super::mesh_ops::d;
+use crate::mesh::{Aabb, AabbTree};
 
-/// An axis-aligned box.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Aabb {
-    /// Lower corner.
-    pub min: DVec3,
-    /// Upper corner.
-    pub max: DVec3,
-}
-
-impl Aabb {
-    /// The empty box (the identity of [`Aabb::union`]).
-    pub const EMPTY: Aabb = Aabb { min: DVec3::splat(f64::INFINITY), max: DVec3::splat(f64::NEG_INFINITY) };
-
-    /// The smallest box holding `a` and `b`.
-    pub fn union(self, b: Aabb) -> Aabb {
-        Aabb { min: self.min.min(b.min), max: self.max.max(b.max) }
-    }
-
-    /// The box of a triangle.
-    pub fn of_triangle(t: &[DVec3; 3]) -> Aabb {
-        Aabb { min: t[0].min(t[1]).min(t[2]), max: t[0].max(t[1]).max(t[2]) }
-    }
-
-    /// True when the boxes overlap or touch.
-    pub fn overlaps(&self, b: &Aabb) -> bool {
-        self.min.cmple(b.max).all() && b.min.cmple(self.max).all()
-    }
-
-    fn centre(&self) -> DVec3 {
-        0.5 * (self.min + self.max)
-    }
-}
-
-/// A node of the tree: a box and either two children or a run of leaf items.
-#[derive(Debug, Clone)]
-struct Node {
-    bounds: Aabb,
-    /// Internal node (`count == 0`): indices of the two children. Leaf: the items
-    /// `start..start + count` of `Bvh::items`.
-    left: u32,
-    right: u32,
-    start: u32,
-    count: u32,
-}
-
-/// Items per leaf: small enough that leaves are cheap, large enough to keep the tree shallow.
-const LEAF_SIZE: usize = 4;
-
-/// A bounding-volume hierarchy over boxes, built by median splits on the longest axis
-/// (depth ≤ ⌈log₂(n / LEAF_SIZE)⌉ + 1).
-#[derive(Debug, Clone)]
-pub struct Bvh {
-    nodes: Vec<Node>,
-    items: Vec<u32>,
-    boxes: Vec<Aabb>,
-}
-
-impl Bvh {
-    /// Builds the tree over `boxes` (item `i` is `boxes[i]`).
-    pub fn build(boxes: Vec<Aabb>) -> Bvh {
-        let mut items: Vec<u32> = (0..boxes.len() as u32).collect();
-        let mut nodes = Vec::with_capacity(2 * boxes.len() / LEAF_SIZE + 1);
-        if !boxes.is_empty() {
-            build_node(&boxes, &mut items, 0, &mut nodes);
-        }
-        Bvh { nodes, items, boxes }
-    }
-
-    /// Calls `visit(i)` for every item whose box overlaps `query`. `stack` is scratch space,
-    /// reused across queries so that a query does not allocate.
-    pub fn for_each_overlap(&self, query: &Aabb, stack: &mut Vec<u32>, mut visit: impl FnMut(usize)) {
-        if self.nodes.is_empty() {
-            return;
-        }
-        stack.clear();
-        stack.push(0);
-        while let Some(n) = stack.pop() {
-            let node = &self.nodes[n as usize];
-            if !node.bounds.overlaps(query) {
-                continue;
-            }
-            if node.count > 0 {
-                for &i in &self.items[node.start as usize..(node.start + node.count) as usize] {
-                    if self.boxes[i as usize].overlaps(query) {
-                        visit(i as usize);
-                    }
-                }
-            } else {
-                stack.push(node.left);
-                stack.push(node.right);
-            }
-        }
-    }
-}
-
-/// Builds the node over `items` (a sub-slice starting at `offset` in the item array) and
-/// returns its index.
-fn build_node(boxes: &[Aabb], items: &mut [u32], offset: usize, nodes: &mut Vec<Node>) -> u32 {
-    let bounds = items.iter().fold(Aabb::EMPTY, |b, &i| b.union(boxes[i as usize]));
-    let index = nodes.len() as u32;
-    nodes.push(Node { bounds, left: 0, right: 0, start: offset as u32, count: items.len() as u32 });
-    if items.len() <= LEAF_SIZE {
-        return index;
-    }
-    // Split at the median of the box centres along the longest axis of the centres' extent.
-    let centres = items.iter().fold(Aabb::EMPTY, |b, &i| {
-        let c = boxes[i as usize].centre();
-        b.union(Aabb { min: c, max: c })
-    });
-    let extent = centres.max - centres.min;
-    let axis = if extent.x >= extent.y && extent.x >= extent.z {
-        0
-    } else if extent.y >= extent.z {
-        1
-    } else {
-        2
-    };
-    let mid = items.len() / 2;
-    items.select_nth_unstable_by(mid, |&a, &b| boxes[a as usize].centre()[axis].total_cmp(&boxes[b as usize].centre()[axis]));
-    let (lo, hi) = items.split_at_mut(mid);
-    let left = build_node(boxes, lo, offset, nodes);
-    let right = build_node(boxes, hi, offset + mid, nodes);
-    let node = &mut nodes[index as usize];
-    node.left = left;
-    node.right = right;
-    node.count = 0;
-    index
+/// The f64 box of a triangle.
+fn triangle_box(t: &[DVec3; 3]) -> Aabb<f64> {
+    Aabb::of_points(&t.map(|p| p.to_array()))
 }
 
 /// A mesh's triangles with their box tree, built once per pose and queried many times.
-pub struct MeshBvh<'a> {
+pub struct IntersectionTree<'a> {
     positions: &'a [Vec3],
     faces: &'a [[u32; 3]],
-    bvh: Bvh,
+    tree: AabbTree<f64>,
     /// The face of each tree item.
     face_of: Vec<u32>,
 }
 
-impl<'a> MeshBvh<'a> {
-    /// Builds the tree over all `faces`. Positions and faces must be valid (see
-    /// [`super::mesh_ops::validate_mesh`]).
+impl<'a> IntersectionTree<'a> {
+    /// Builds the tree over all `faces` (`[m]`) of `positions` (`[n]`). Positions and faces
+    /// must be valid (see [`crate::mesh::validate`]).
     pub fn new(positions: &'a [Vec3], faces: &'a [[u32; 3]]) -> Self {
         Self::over(positions, faces, (0..faces.len() as u32).collect())
     }
 
     /// Builds the tree over only the faces that can meet one of `query` (face indices): those
     /// whose box overlaps the box around all the query faces. Enough for
-    /// [`MeshBvh::count_self_intersections`] with the same (or a smaller) query, and much
-    /// cheaper than [`MeshBvh::new`] when the query is a small region of a large mesh.
+    /// [`IntersectionTree::count_self_intersections`] with the same (or a smaller) query, and
+    /// much cheaper than [`IntersectionTree::new`] when the query is a small region of a large
+    /// mesh.
     pub fn near(positions: &'a [Vec3], faces: &'a [[u32; 3]], query: &[u32]) -> Self {
         let tri = |f: u32| faces[f as usize].map(|v| d(positions[v as usize]));
-        let around = query.iter().fold(Aabb::EMPTY, |b, &f| b.union(Aabb::of_triangle(&tri(f))));
-        let near = (0..faces.len() as u32).filter(|&f| Aabb::of_triangle(&tri(f)).overlaps(&around)).collect();
+        let around = query.iter().fold(Aabb::EMPTY, |b, &f| b.union(triangle_box(&tri(f))));
+        let near = (0..faces.len() as u32).filter(|&f| triangle_box(&tri(f)).overlaps(&around)).collect();
         Self::over(positions, faces, near)
     }
 
     fn over(positions: &'a [Vec3], faces: &'a [[u32; 3]], face_of: Vec<u32>) -> Self {
-        let boxes = face_of.iter().map(|&f| Aabb::of_triangle(&faces[f as usize].map(|v| d(positions[v as usize])))).collect();
-        MeshBvh { positions, faces, bvh: Bvh::build(boxes), face_of }
+        let boxes = face_of.iter().map(|&f| triangle_box(&faces[f as usize].map(|v| d(positions[v as usize])))).collect();
+        IntersectionTree { positions, faces, tree: AabbTree::build(boxes), face_of }
     }
 
     fn triangle(&self, f: usize) -> [DVec3; 3] {
@@ -190,11 +68,11 @@ impl<'a> MeshBvh<'a> {
         let query_faces: Vec<u32> = (0..m as u32).filter(|&f| in_query[f as usize]).collect();
         query_faces
             .par_iter()
-            .map_init(Vec::new, |stack, &a| {
+            .map(|&a| {
                 let a = a as usize;
                 let (ta, fa) = (self.triangle(a), self.faces[a]);
                 let mut hits = 0usize;
-                self.bvh.for_each_overlap(&Aabb::of_triangle(&ta), stack, |item| {
+                self.tree.for_each_overlap(&triangle_box(&ta), |item| {
                     let b = self.face_of[item] as usize;
                     // Each unordered pair once: when both are queried, only from the smaller.
                     if b == a || (in_query[b] && b < a) {
@@ -214,11 +92,15 @@ impl<'a> MeshBvh<'a> {
     }
 }
 
-/// [`MeshBvh::count_self_intersections`] on a freshly built tree.
+/// [`IntersectionTree::count_self_intersections`] on a freshly built tree.
+///
+/// # Shapes
+/// - `positions`: `[n]`; `faces`: `[m]`, valid (see [`crate::mesh::validate`]).
+/// - `query`: face indices `< m`, or `None` for all faces.
 pub fn count_self_intersections(positions: &[Vec3], faces: &[[u32; 3]], query: Option<&[u32]>) -> usize {
     match query {
-        None => MeshBvh::new(positions, faces).count_self_intersections(None),
-        Some(q) => MeshBvh::near(positions, faces, q).count_self_intersections(query),
+        None => IntersectionTree::new(positions, faces).count_self_intersections(None),
+        Some(q) => IntersectionTree::near(positions, faces, q).count_self_intersections(query),
     }
 }
 
@@ -388,19 +270,5 @@ mod tests {
         // Contained.
         assert!(triangles_intersect(&t, &tri([0.1, 0.1, 0.0], [0.3, 0.1, 0.0], [0.1, 0.3, 0.0])));
         assert!(!triangles_intersect(&t, &tri([1.0, 1.0, 0.0], [2.0, 1.0, 0.0], [1.0, 2.0, 0.0])));
-    }
-
-    #[test]
-    fn bvh_finds_exactly_the_overlapping_boxes() {
-        // 1000 unit boxes on a line; the query touches boxes 10..=12.
-        let boxes: Vec<Aabb> = (0..1000)
-            .map(|i| Aabb { min: DVec3::new(i as f64 * 2.0, 0.0, 0.0), max: DVec3::new(i as f64 * 2.0 + 1.0, 1.0, 1.0) })
-            .collect();
-        let bvh = Bvh::build(boxes);
-        let mut hits = Vec::new();
-        let q = Aabb { min: DVec3::new(20.5, 0.5, 0.5), max: DVec3::new(24.0, 0.6, 0.6) };
-        bvh.for_each_overlap(&q, &mut Vec::new(), |i| hits.push(i));
-        hits.sort();
-        assert_eq!(hits, vec![10, 11, 12]);
     }
 }
