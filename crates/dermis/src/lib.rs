@@ -10,6 +10,7 @@
 //! | [`skeleton`] | the joint hierarchy shared by motions and characters, and forward kinematics |
 //! | [`motion`] | Acclaim ASF/AMC and BVH readers/writers, the [`motion::Motion`] model |
 //! | [`character`] | meshes, rigs and their file formats |
+//! | [`io`] | loading any character or motion file: the format recognised once, by content and extension |
 //! | [`weights`] | skin weights: the [`weights::Weights`] type and the methods that compute them |
 //! | [`skinning`] | the deformation kernels: LBS, DQS, SBS, CoR |
 //! | [`metrics`] | deformation quality measures (volume, smoothness, collapse, distortion, jitter) |
@@ -25,6 +26,7 @@ pub mod math;
 pub mod skeleton;
 pub mod motion;
 pub mod character;
+pub mod io;
 pub mod weights;
 pub mod skinning;
 pub mod metrics;

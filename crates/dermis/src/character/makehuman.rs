@@ -89,6 +89,18 @@ pub fn load_makehuman(obj: impl AsRef<Path>, mhskel: impl AsRef<Path>, mhw: impl
     })
 }
 
+/// The weights file a `.mhskel` names in its `weights_file` key (a file name relative to the
+/// skeleton's folder), or `None` when it names none.
+pub fn mhskel_weights_file(mhskel: impl AsRef<Path>) -> Result<Option<String>> {
+    #[derive(Deserialize)]
+    struct Key {
+        #[serde(default)]
+        weights_file: Option<String>,
+    }
+    let key: Key = read_json(mhskel.as_ref())?;
+    Ok(key.weights_file.filter(|s| !s.trim().is_empty()))
+}
+
 /// The vertices and faces of `base.obj`, with global (file-order) vertex numbers.
 struct BaseMesh {
     /// Every `v` line, decimetres.

@@ -1,4 +1,18 @@
-//! Characters: a triangle mesh bound to a skeleton, with optional authored (painted) weights.
+//! Characters: a triangle mesh bound to a skeleton, with optional authored (painted) weights,
+//! and the readers and writers of their file formats.
+//!
+//! | module | what it holds |
+//! |---|---|
+//! | [`gltf`] | the glTF 2.0 reader ([`read_gltf`], [`Scene`], [`Animation`]) and GLB writer ([`write_glb`], [`write_glb_morph`]) |
+//! | [`obj`] | Wavefront OBJ meshes ([`read_obj`]) |
+//! | [`makehuman`] | MakeHuman rigs: `base.obj` + `*.mhskel` + `*.mhw` ([`load_makehuman`]) |
+//! | [`export`] | OBJ, PLY and MDD writers |
+//! | [`procedural`] | the built-in procedural character and its CMU-named skeleton |
+//!
+//! To load a file whatever its format, use [`crate::io::load_character`]: it recognises the
+//! format once, by content and extension, and finds a MakeHuman rig's companion files.
+//! The range-of-motion clip lives in [`crate::motion::range_of_motion`] (re-exported here as
+//! `character::range_of_motion` for older paths).
 
 use glam::{DMat4, Vec2, Vec3};
 
@@ -6,7 +20,7 @@ use crate::skeleton::Skeleton;
 use crate::weights::Weights;
 
 pub mod procedural;
-pub mod range_of_motion;
+pub use crate::motion::range_of_motion;
 
 /// A triangle mesh in structure-of-arrays form.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -39,38 +53,22 @@ pub struct Character {
 }
 
 pub mod export;
-pub mod gltf_read;
-pub mod gltf_write;
+pub mod gltf;
 pub mod makehuman;
 pub mod obj;
 
 pub use export::{write_mdd, write_obj, write_ply};
-pub use gltf_write::{write_glb, write_glb_morph};
+pub use gltf::write::{write_glb, write_glb_morph};
 
-pub use gltf_read::{read_gltf, Animation, Scene};
+pub use gltf::{read_gltf, Animation, Scene};
 pub use makehuman::load_makehuman;
 pub use obj::read_obj;
 
-/// Loads a character file, choosing the reader from the extension: `.gltf`/`.glb` (mesh, rig,
-/// weights, animations) or `.obj` (a mesh only: empty skeleton, no weights). MakeHuman rigs
-/// need three files: use [`load_makehuman`].
+/// Loads a character file of any format [`crate::io::load_character`] recognises, with the
+/// default [`CharacterOptions`](crate::io::CharacterOptions) (a MakeHuman rig beside an
+/// `.obj` is found and used), keeping the character and its animations.
 pub fn load(path: impl AsRef<std::path::Path>) -> crate::Result<Scene> {
-    let path = path.as_ref();
-    let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
-    match ext.as_str() {
-        "gltf" | "glb" => read_gltf(path),
-        "obj" => {
-            let obj = read_obj(path)?;
-            let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-            let skeleton = Skeleton::new(vec![], vec![], vec![])?;
-            let character = Character { name, mesh: obj.mesh, skeleton, inverse_bind: vec![], weights: None };
-            Ok(Scene { character, animations: vec![] })
-        }
-        _ => Err(crate::Error::invalid(
-            path.display().to_string(),
-            format!("unknown character format '.{ext}' (expected .gltf, .glb or .obj)"),
-        )),
-    }
+    crate::io::load_character(path.as_ref(), &crate::io::CharacterOptions::default()).map(crate::io::LoadedCharacter::into_scene)
 }
 
 /// Area-weighted unit vertex normals `[n]` of a triangle mesh.

@@ -10,6 +10,10 @@
 //! | [`amc`] | Acclaim motions against an ASF skeleton |
 //! | [`bvh`] | Biovision BVH, read and write |
 //! | [`sample`] | a tiny built-in skeleton and motion |
+//! | [`range_of_motion`] | the built-in range-of-motion clip (extreme poses for skinning evaluations) |
+//!
+//! To load a motion whatever its format, use [`crate::io::load_motion`]: it recognises BVH and
+//! ASF/AMC by content and extension, in either order.
 //!
 //! [`acclaim_to_bvh`] converts an ASF/AMC motion to BVH with identical joint positions.
 
@@ -23,6 +27,7 @@ use crate::skeleton::{forward_kinematics, Skeleton};
 pub mod amc;
 pub mod asf;
 pub mod bvh;
+pub mod range_of_motion;
 pub mod sample;
 mod scan;
 

@@ -1,0 +1,225 @@
+//! Bytes: buffers (the GLB chunk, data URIs, files beside the document) and accessor reads,
+//! every byte range checked before it is read.
+
+use std::path::{Component, Path};
+
+use base64::Engine as _;
+use gltf::accessor::{DataType, Dimensions};
+use gltf::Document;
+
+use super::MAX_FRAME_VALUES;
+use crate::error::{Error, Result};
+
+/// Every buffer's bytes, at least `byteLength` long each.
+pub(super) fn load_buffers(doc: &Document, blob: Option<&[u8]>, folder: Option<&Path>, file: &str) -> Result<Vec<Vec<u8>>> {
+    let mut out = Vec::new();
+    for buffer in doc.buffers() {
+        let what = format!("buffers[{}]", buffer.index());
+        let at = format!("/buffers/{}", buffer.index());
+        let data = match buffer.source() {
+            gltf::buffer::Source::Bin => blob
+                .ok_or_else(|| Error::parse_at(file, &at, format!("{what} refers to the GLB binary chunk, which this file does not have")))?
+                .to_vec(),
+            gltf::buffer::Source::Uri(uri) => read_uri(uri, folder, file, &what, &format!("{at}/uri"))?,
+        };
+        if data.len() < buffer.length() {
+            return Err(Error::parse_at(
+                file,
+                format!("{at}/byteLength"),
+                format!("{what}: byteLength is {} but its data holds only {} bytes", buffer.length(), data.len()),
+            ));
+        }
+        out.push(data);
+    }
+    Ok(out)
+}
+
+/// The bytes behind a buffer URI: a base64 data URI, or a relative file inside `folder`.
+fn read_uri(uri: &str, folder: Option<&Path>, file: &str, what: &str, at: &str) -> Result<Vec<u8>> {
+    if let Some(rest) = uri.strip_prefix("data:") {
+        let (_, payload) = rest
+            .split_once(";base64,")
+            .ok_or_else(|| Error::parse_at(file, at, format!("{what}: only base64 data URIs are supported")))?;
+        return base64::engine::general_purpose::STANDARD
+            .decode(payload.trim_end())
+            .map_err(|e| Error::parse_at(file, at, format!("{what}: the data URI is not valid base64 ({e})")));
+    }
+    let decoded = percent_encoding::percent_decode_str(uri)
+        .decode_utf8()
+        .map_err(|_| Error::parse_at(file, at, format!("{what}: URI '{uri}' is not UTF-8 once decoded")))?;
+    let rel = Path::new(decoded.as_ref());
+    let has_scheme = decoded.split_once(':').is_some_and(|(s, _)| !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || "+-.".contains(c)));
+    let escapes = rel.components().any(|c| !matches!(c, Component::Normal(_) | Component::CurDir));
+    if has_scheme || escapes || decoded.starts_with('/') || decoded.starts_with('\\') {
+        return Err(Error::parse_at(
+            file,
+            at,
+            format!("{what}: URI '{uri}' leaves the glTF file's folder (absolute paths, '..' and schemes are refused)"),
+        ));
+    }
+    let folder = folder.ok_or_else(|| Error::parse_at(file, at, format!("{what}: external buffer '{uri}' but no folder to read it from")))?;
+    let target = folder.join(rel);
+    std::fs::read(&target).map_err(|e| Error::io(&target, e))
+}
+
+/// Buffers and document, for accessor reads.
+pub(super) struct Ctx<'a> {
+    pub(super) doc: &'a Document,
+    pub(super) buffers: &'a [Vec<u8>],
+    pub(super) file: &'a str,
+}
+
+impl Ctx<'_> {
+    /// A parse error at the JSON pointer `at`; `what` is the message, naming the element.
+    pub(super) fn err(&self, at: impl Into<String>, what: impl Into<String>) -> Error {
+        Error::parse_at(self.file, at, what.into())
+    }
+
+    /// Reads an accessor as `f64` values `[count · components]`, normalising integer
+    /// components when the accessor says so. Checks every byte read lies inside the view and
+    /// the view inside the buffer. A sparse accessor starts from its buffer view's values (or
+    /// zeros, without one) and then takes `sparse.count` substituted elements, at indices that
+    /// must increase strictly and lie below `count` (spec 3.6.2.3).
+    fn read(&self, acc: &gltf::Accessor, usage: &str) -> Result<(Vec<f64>, usize)> {
+        let what = format!("accessors[{}] ({usage})", acc.index());
+        let at = format!("/accessors/{}", acc.index());
+        let comps = acc.dimensions().multiplicity();
+        let count = acc.count();
+        let normalized = acc.normalized();
+        let mut out = match acc.view() {
+            Some(view) => self.read_view(&what, &at, &view, acc.offset(), count, comps, acc.data_type(), normalized)?,
+            None => {
+                // No buffer view: all zeros (spec); still bounded by the element count.
+                let len = count.checked_mul(comps).filter(|&l| l <= MAX_FRAME_VALUES).ok_or_else(|| self.err(format!("{at}/count"), format!("{what}: count {count} is too large")))?;
+                vec![0.0; len]
+            }
+        };
+        if let Some(sparse) = acc.sparse() {
+            self.substitute(&what, &at, &sparse, count, comps, acc.data_type(), normalized, &mut out)?;
+        }
+        Ok((out, comps))
+    }
+
+    /// Applies a sparse accessor's substitutions to its `out` `[count · comps]` values.
+    #[allow(clippy::too_many_arguments)]
+    fn substitute(&self, what: &str, at: &str, sparse: &gltf::accessor::sparse::Sparse, count: usize, comps: usize, ty: DataType, normalized: bool, out: &mut [f64]) -> Result<()> {
+        let n = sparse.count();
+        if n == 0 || n > count {
+            return Err(self.err(format!("{at}/sparse/count"), format!("{what}: sparse.count {n} must lie in 1..={count} (the accessor's count)")));
+        }
+        let (iv, vv) = (sparse.indices().view(), sparse.values().view());
+        for (part, view) in [("indices", &iv), ("values", &vv)] {
+            if view.stride().is_some() {
+                return Err(self.err(format!("/bufferViews/{}/byteStride", view.index()), format!("{what}: sparse.{part} uses bufferViews[{}], which has a byteStride (sparse data is tightly packed)", view.index())));
+            }
+        }
+        let index_type = match sparse.indices().index_type() {
+            gltf::accessor::sparse::IndexType::U8 => DataType::U8,
+            gltf::accessor::sparse::IndexType::U16 => DataType::U16,
+            gltf::accessor::sparse::IndexType::U32 => DataType::U32,
+        };
+        let indices = self.read_view(&format!("{what} sparse.indices"), &format!("{at}/sparse/indices"), &iv, sparse.indices().offset(), n, 1, index_type, false)?;
+        let values = self.read_view(&format!("{what} sparse.values"), &format!("{at}/sparse/values"), &vv, sparse.values().offset(), n, comps, ty, normalized)?;
+        let mut previous = None;
+        for (k, &index) in indices.iter().enumerate() {
+            let index = index as usize; // an exact unsigned integer below 2³²
+            if index >= count {
+                return Err(self.err(format!("{at}/sparse/indices"), format!("{what}: sparse.indices[{k}] = {index} is past the accessor's {count} elements")));
+            }
+            if previous.is_some_and(|p| index <= p) {
+                return Err(self.err(format!("{at}/sparse/indices"), format!("{what}: sparse.indices[{k}] = {index} does not increase (the previous is {})", previous.unwrap_or(0))));
+            }
+            previous = Some(index);
+            out[index * comps..(index + 1) * comps].copy_from_slice(&values[k * comps..(k + 1) * comps]);
+        }
+        Ok(())
+    }
+
+    /// Reads `count` elements of `comps` components of type `ty` from `view`, starting at
+    /// `offset` bytes into it, after checking that all of them lie inside the view and the
+    /// view inside its buffer (`what` names the reader in errors, `at` is its JSON pointer).
+    #[allow(clippy::too_many_arguments)]
+    fn read_view(&self, what: &str, at: &str, view: &gltf::buffer::View, offset: usize, count: usize, comps: usize, ty: DataType, normalized: bool) -> Result<Vec<f64>> {
+        let csize = ty.size();
+        let elem = comps * csize;
+        let buffer = &self.buffers[view.buffer().index()];
+        let view_end = view.offset().checked_add(view.length()).filter(|&e| e <= buffer.len()).ok_or_else(|| {
+            self.err(
+                format!("/bufferViews/{}", view.index()),
+                format!(
+                "bufferViews[{}]: bytes {}..{}+{} lie outside buffers[{}] ({} bytes)",
+                view.index(),
+                view.offset(),
+                view.offset(),
+                view.length(),
+                view.buffer().index(),
+                buffer.len()
+                ),
+            )
+        })?;
+        let data = &buffer[view.offset()..view_end];
+        let stride = view.stride().unwrap_or(elem);
+        if stride < elem {
+            return Err(self.err(format!("/bufferViews/{}/byteStride", view.index()), format!("{what}: byteStride {stride} is smaller than one element ({elem} bytes)")));
+        }
+        let needed = if count == 0 {
+            Some(0)
+        } else {
+            (count - 1).checked_mul(stride).and_then(|x| x.checked_add(elem)).and_then(|x| x.checked_add(offset))
+        };
+        match needed {
+            Some(n) if n <= data.len() => {}
+            _ => {
+                return Err(self.err(
+                    at,
+                    format!(
+                    "{what}: {count} elements of {elem} bytes (stride {stride}, offset {offset}) run past the end of bufferViews[{}] ({} bytes)",
+                    view.index(),
+                    data.len()
+                ),
+                ))
+            }
+        }
+        let mut out = Vec::with_capacity(count * comps);
+        for i in 0..count {
+            let base = offset + i * stride;
+            for c in 0..comps {
+                let b = &data[base + c * csize..base + (c + 1) * csize];
+                out.push(component(ty, b, normalized));
+            }
+        }
+        Ok(out)
+    }
+
+    /// Reads an accessor expecting `dims`, erroring otherwise.
+    pub(super) fn read_as(&self, acc: &gltf::Accessor, dims: Dimensions, usage: &str) -> Result<Vec<f64>> {
+        if acc.dimensions() != dims {
+            return Err(self.err(format!("/accessors/{}/type", acc.index()), format!("accessors[{}] ({usage}): type is {:?}, expected {dims:?}", acc.index(), acc.dimensions())));
+        }
+        Ok(self.read(acc, usage)?.0)
+    }
+}
+
+/// One little-endian component, normalised to [0, 1] or [-1, 1] when `normalized`.
+fn component(ty: DataType, b: &[u8], normalized: bool) -> f64 {
+    match ty {
+        DataType::I8 => {
+            let v = b[0] as i8 as f64;
+            if normalized { (v / 127.0).max(-1.0) } else { v }
+        }
+        DataType::U8 => {
+            let v = b[0] as f64;
+            if normalized { v / 255.0 } else { v }
+        }
+        DataType::I16 => {
+            let v = i16::from_le_bytes([b[0], b[1]]) as f64;
+            if normalized { (v / 32767.0).max(-1.0) } else { v }
+        }
+        DataType::U16 => {
+            let v = u16::from_le_bytes([b[0], b[1]]) as f64;
+            if normalized { v / 65535.0 } else { v }
+        }
+        DataType::U32 => u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+        DataType::F32 => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+    }
+}
