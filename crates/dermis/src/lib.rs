@@ -11,6 +11,7 @@
 //! | [`skeleton`] | the joint hierarchy shared by motions and characters, and forward kinematics |
 //! | [`motion`] | Acclaim ASF/AMC and BVH readers/writers, the [`motion::Motion`] model |
 //! | [`character`] | characters (a mesh bound to a skeleton) and their file formats |
+//! | [`io`] | loading any character or motion file: the format recognised once, by content and extension |
 //! | [`weights`] | the methods that compute skin weights, and their quality measures |
 //! | [`skinning`] | the deformation kernels: LBS, DQS, SBS, CoR |
 //! | [`metrics`] | deformation quality measures (volume, smoothness, collapse, distortion, jitter) |
@@ -19,7 +20,7 @@
 //! | [`job`] | the main job ([`job::animate`]) and its evaluation ([`job::evaluate`]), as every front end runs them |
 //!
 //! Layers, bottom up (a module imports only from layers below it or its own): `math`, `mesh`
-//! → `skeleton` → `motion`, `character` (formats) → `weights`, `skinning`, `metrics`,
+//! → `skeleton` → `motion`, `character` (formats) → `io` → `weights`, `skinning`, `metrics`,
 //! `render`, `retarget` → `job`. Test subjects live in `support`, behind the `support`
 //! feature.
 //!
@@ -33,6 +34,7 @@ pub mod mesh;
 pub mod skeleton;
 pub mod motion;
 pub mod character;
+pub mod io;
 pub mod weights;
 pub mod skinning;
 pub mod metrics;
