@@ -173,7 +173,7 @@ def animate(
         ``.html`` deformation report of what was made (same map, weights, method and frames);
         ``.json`` and ``.md`` of the same name are written beside it.
     """
-    from dermis import evaluate as ev
+    from dermis import experiment as ev
     from dermis import preview as previews
 
     if skinning not in SKINNING_METHODS:
@@ -256,7 +256,7 @@ def demo(out_dir: str | os.PathLike = "dermis-demo", *, progress: bool = True) -
     CoR side by side), ``weights.png`` (dominant bone per vertex) and ``report/`` (the
     evaluation of these jobs, measured on every third frame).
     """
-    from dermis import evaluate as ev
+    from dermis import experiment as ev
     from dermis import preview as previews
 
     out = Path(out_dir)

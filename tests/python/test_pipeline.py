@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import dermis
-from dermis import evaluate as ev, pipeline, preview
+from dermis import experiment as ev, pipeline, preview
 
 
 def run_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:

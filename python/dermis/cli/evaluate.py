@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from dermis import evaluate as ev
+from dermis import experiment as ev
 from dermis import pipeline
 
 HELP = """\
