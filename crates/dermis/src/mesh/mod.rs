@@ -12,7 +12,7 @@
 //! | concept | item | file |
 //! |---|---|---|
 //! | the mesh | [`Mesh`] | `mod.rs` |
-//! | input validation | [`validate`], [`validate_positions`], [`DegenerateFaces`] | `validate.rs` |
+//! | input validation | [`validate()`], [`validate_positions`], [`DegenerateFaces`] | `validate.rs` |
 //! | vertex normals | [`vertex_normals`], [`vertex_normals_into`] | `normals.rs` |
 //! | edges, one-rings, connected pieces | [`edges`], [`Adjacency`], [`connected_components`] | `topology.rs` |
 //! | bounding-box tree (f32 or f64) | [`AabbTree`], [`Aabb`], [`Real`] | `aabb_tree.rs` |
@@ -48,7 +48,7 @@ pub struct Mesh {
 }
 
 impl Mesh {
-    /// [`validate`]s `positions` and `faces`, naming them `mesh.positions` / `mesh.faces` in
+    /// [`validate()`]s `positions` and `faces`, naming them `mesh.positions` / `mesh.faces` in
     /// errors. Normals and UVs are not checked.
     pub fn validate(&self, degenerate: DegenerateFaces) -> Result<()> {
         validate(&self.positions, &self.faces, degenerate, "mesh")

@@ -11,7 +11,7 @@ use glam::{DVec3, Vec3};
 ///
 /// # Shapes
 /// - `positions`: `[n]`.
-/// - `faces`: `[m]`, indices `< n` (see [`super::validate`]).
+/// - `faces`: `[m]`, indices `< n` (see [`super::validate()`]).
 /// - returns `[n]` unit vectors.
 ///
 /// # Panics

@@ -6,7 +6,7 @@
 //! percent unless said otherwise; every sum is evaluated in f64.
 //!
 //! The functions here assume valid input (finite positions, in-range indices, no face
-//! repeating a vertex); validate with [`crate::mesh::validate`] and
+//! repeating a vertex); validate with [`crate::mesh::validate()`] and
 //! [`DegenerateFaces::Reject`](crate::mesh::DegenerateFaces::Reject) first, or go through
 //! [`super::report::deformation_report`], which validates everything once.
 

@@ -28,7 +28,7 @@ pub struct IntersectionTree<'a> {
 
 impl<'a> IntersectionTree<'a> {
     /// Builds the tree over all `faces` (`[m]`) of `positions` (`[n]`). Positions and faces
-    /// must be valid (see [`crate::mesh::validate`]).
+    /// must be valid (see [`crate::mesh::validate()`]).
     pub fn new(positions: &'a [Vec3], faces: &'a [[u32; 3]]) -> Self {
         Self::over(positions, faces, (0..faces.len() as u32).collect())
     }
@@ -95,7 +95,7 @@ impl<'a> IntersectionTree<'a> {
 /// [`IntersectionTree::count_self_intersections`] on a freshly built tree.
 ///
 /// # Shapes
-/// - `positions`: `[n]`; `faces`: `[m]`, valid (see [`crate::mesh::validate`]).
+/// - `positions`: `[n]`; `faces`: `[m]`, valid (see [`crate::mesh::validate()`]).
 /// - `query`: face indices `< m`, or `None` for all faces.
 pub fn count_self_intersections(positions: &[Vec3], faces: &[[u32; 3]], query: Option<&[u32]>) -> usize {
     match query {
