@@ -3,7 +3,7 @@
 //! the GLB and OBJ readers with random and mutated bytes.
 
 use base64::Engine as _;
-use dermis::character::gltf_read::read_gltf_bytes;
+use dermis::character::gltf::read_gltf_bytes;
 use proptest::prelude::*;
 use serde_json::{json, Value};
 
