@@ -62,8 +62,9 @@ fn cesium_man_loads_with_its_animation() {
     assert_eq!(c.animations.len(), 1);
 }
 
-/// Every glTF file of the corpus: those the reader takes today load; the one it refuses is
-/// refused with the reader's message (a later issue widens the reader). The FBX is refused.
+/// Every glTF file of the corpus: those the reader takes today load; the one it refuses
+/// (`Med_General.glb`, no mesh) is refused with the reader's message (a later issue widens
+/// the reader). The FBX is refused.
 #[test]
 fn corpus_characters_load_or_are_refused_clearly() {
     let dir = common::data_dir().join("characters/corpus");
@@ -75,6 +76,7 @@ fn corpus_characters_load_or_are_refused_clearly() {
         .collect();
     files.sort();
     assert_eq!(files.len(), 10, "{files:?}");
+    let mut refused = Vec::new();
     for path in &files {
         match character(path) {
             Ok(c) => {
@@ -82,9 +84,18 @@ fn corpus_characters_load_or_are_refused_clearly() {
                 assert_eq!(c.format, expected);
                 println!("loads   {}: {} joints, {} vertices, {} animations", path.display(), c.character.skeleton.len(), c.character.mesh.positions.len(), c.animations.len());
             }
-            Err(e) => println!("refused {}: {e}", path.display()),
+            Err(e) => {
+                println!("refused {}: {e}", path.display());
+                refused.push((path.file_name().unwrap().to_string_lossy().into_owned(), e));
+            }
         }
     }
+    // The animation library: a skin and 15 clips but no mesh node.
+    assert_eq!(refused.len(), 1, "{refused:?}");
+    let (name, e) = &refused[0];
+    assert_eq!(name, "Med_General.glb");
+    assert!(matches!(e, Error::Parse { pointer, .. } if pointer == "/skins/0"), "{e:?}");
+    assert!(e.to_string().contains("skins[0] is used by no mesh node"), "{e}");
     let fbx = dir.join("quaternius_male_casual_fbx/Male_Casual.fbx");
     let e = parse_message(character(&fbx).unwrap_err());
     assert!(e.contains("Male_Casual.fbx") && e.contains("FBX is not supported"), "{e}");

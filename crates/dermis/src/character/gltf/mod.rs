@@ -46,7 +46,7 @@
 //! | `buffers.rs` | buffers (GLB chunk, data URIs, external files) and accessor reads |
 //! | `scene.rs` | nodes, skins, meshes: the skeleton, the merged mesh, the weights |
 //! | `animation.rs` | animation channels sampled into [`Motion`]s |
-//! | [`write`] | the GLB writer ([`write_glb`](crate::character::write_glb), [`write_glb_morph`](crate::character::write_glb_morph)) |
+//! | [`write`](mod@write) | the GLB writer ([`write_glb`](crate::character::write_glb), [`write_glb_morph`](crate::character::write_glb_morph)) |
 
 use std::path::Path;
 
