@@ -199,6 +199,35 @@ def render(
     ``[F, height, width, 3]`` uint8. C-contiguous inputs are read without a copy; the GIL is
     released while rendering."""
 
+#: The preview's default background, RGB in ``[0, 1]`` (``RenderOptions::default``).
+PREVIEW_BACKGROUND: tuple[float, float, float]
+
+def clip_bounds(vertices: npt.NDArray[np.float32]) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+    """Per-frame bounding boxes ``(lo, hi)``, ``[F, 3]`` float32 each, of ``vertices [F, n, 3]``
+    (or ``[n, 3]``); a NaN coordinate makes that coordinate of its frame NaN."""
+
+def frame_clip(
+    vertices: npt.NDArray[np.float32],
+    camera: Literal["fixed", "follow"] | None = None,
+    floor: bool = True,
+    floor_height: float | None = None,
+    *,
+    azimuth: float = 30.0,
+    elevation: float = 15.0,
+    fov: float = 40.0,
+    aspect: float = 4 / 3,
+    shadow: float | None = None,
+) -> tuple[
+    npt.NDArray[np.float32] | None,
+    npt.NDArray[np.float32] | None,
+    tuple[float, float, float, float, float, float] | None,
+]:
+    """The preview camera and floor of a whole clip ``vertices [F, n, 3]`` (or ``[n, 3]``):
+    ``(eyes, targets, floor)``, eyes/targets ``[1, 3]`` (``fixed``) or ``[F, 3]`` (``follow``)
+    float32, None without ``camera``; ``floor = (height, center_x, center_z, radius, tile,
+    shadow)`` as :func:`render` takes it (height: ``floor_height``, else the lowest vertex), None
+    when ``floor`` is false."""
+
 def colormap(
     values: npt.NDArray[np.float32], name: str = "viridis", vmin: float | None = None, vmax: float | None = None
 ) -> npt.NDArray[np.float32]:

@@ -46,8 +46,8 @@ __all__ = [
 
 #: Default surface colour: a neutral light clay.
 SKIN = (0.86, 0.74, 0.64)
-#: Default background: a pale blue-grey.
-BACKGROUND = (0.93, 0.94, 0.96)
+#: Default background: a pale blue-grey (the core's default).
+BACKGROUND = tuple(round(c, 6) for c in _core.PREVIEW_BACKGROUND)
 
 
 # --------------------------------------------------------------------------------------------
@@ -89,27 +89,6 @@ def _as_colors(colors: npt.ArrayLike | None, frames: int, n: int) -> np.ndarray:
     return c
 
 
-def _extents(v: np.ndarray, chunk: int = 64) -> tuple[np.ndarray, np.ndarray]:
-    """Per-frame bounding boxes of ``v [F, n, 3]``: corners ``lo``, ``hi`` ``[F, 3]``.
-
-    numpy reduces the middle axis of ``[F, n, 3]`` some 15 times slower than a contiguous last
-    axis, so each chunk of frames is copied transposed to ``[f, 3, n]`` first (seconds saved
-    per preview of a long clip; the copy is bounded by ``chunk`` frames)."""
-    lo = np.empty((len(v), 3), v.dtype)
-    hi = np.empty((len(v), 3), v.dtype)
-    for start in range(0, len(v), chunk):
-        part = np.ascontiguousarray(v[start:start + chunk].transpose(0, 2, 1))
-        lo[start:start + chunk] = part.min(axis=2)
-        hi[start:start + chunk] = part.max(axis=2)
-    return lo, hi
-
-
-def _bounds(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per-frame bounding-box centres ``[F, 3]`` and half-diagonals ``[F]`` from the corners
-    ``lo``, ``hi`` ``[F, 3]`` of :func:`_extents`."""
-    return (lo + hi) / 2, np.linalg.norm(hi - lo, axis=1) / 2
-
-
 def frame_cameras(
     vertices: npt.ArrayLike,
     camera: str = "fixed",
@@ -119,7 +98,8 @@ def frame_cameras(
     fov: float = 40.0,
     aspect: float = 4 / 3,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Eyes and targets of the preview camera, one per frame.
+    """Eyes and targets of the preview camera, one per frame (framed by the core,
+    ``dermis._core.frame_clip``).
 
     Parameters
     ----------
@@ -142,37 +122,9 @@ def frame_cameras(
         ``[F, 3]`` float32 each.
     """
     v = _as_vertices(vertices)
-    return _cameras(*_extents(v), camera, azimuth=azimuth, elevation=elevation, fov=fov, aspect=aspect)
-
-
-def _cameras(frame_lo: np.ndarray, frame_hi: np.ndarray, camera: str, *, azimuth: float, elevation: float,
-             fov: float, aspect: float) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`frame_cameras` from the per-frame bounding boxes ``[F, 3]`` of the vertices."""
-    centres, radii = _bounds(frame_lo, frame_hi)
-    if camera == "fixed":
-        lo, hi = frame_lo.min(axis=0), frame_hi.max(axis=0)
-        targets = np.broadcast_to((lo + hi) / 2, centres.shape)
-        radius = float(np.linalg.norm(hi - lo) / 2)
-    elif camera == "follow":
-        targets = centres
-        radius = float(radii.max())
-    else:
-        raise ValueError(f"camera must be 'fixed' or 'follow', got {camera!r}")
-    # Distance at which a sphere of this radius fills ~90% of the narrower field of view.
-    half_y = np.tan(np.radians(fov) / 2)
-    half = np.arctan(min(half_y, half_y * aspect))
-    distance = max(radius, 1e-6) / np.sin(half) / 0.9
-    az, el = np.radians(azimuth), np.radians(elevation)
-    direction = np.array([np.cos(el) * np.sin(az), np.sin(el), np.cos(el) * np.cos(az)])
-    eyes = targets + direction * distance
-    return np.ascontiguousarray(eyes, np.float32), np.ascontiguousarray(targets, np.float32)
-
-
-def _tile(size: float) -> float:
-    """A checker size of 1, 2 or 5 times a power of ten near a quarter of ``size``."""
-    target = max(size, 1e-6) / 4
-    decade = 10 ** np.floor(np.log10(target))
-    return float(min((m * decade for m in (1, 2, 5, 10)), key=lambda t: abs(t - target)))
+    eyes, targets, _ = _core.frame_clip(v, camera, False, azimuth=azimuth, elevation=elevation, fov=fov, aspect=aspect)
+    shape = (len(v), 3)
+    return np.ascontiguousarray(np.broadcast_to(eyes, shape)), np.ascontiguousarray(np.broadcast_to(targets, shape))
 
 
 def render_frames(
@@ -191,7 +143,7 @@ def render_frames(
     azimuth: float = 30.0,
     elevation: float = 15.0,
     floor: bool | float = True,
-    shadow: float = 0.45,
+    shadow: float | None = None,
     background: Sequence[float] = BACKGROUND,
     cull_backfaces: bool = True,
 ) -> np.ndarray:
@@ -220,9 +172,10 @@ def render_frames(
         Camera field of view and direction, degrees.
     floor : bool or float
         ``True``: a checker floor under the lowest vertex of the clip; a float: the floor's
-        height; ``False``: none.
-    shadow : float
-        Darkness of the contact shadow on the floor, ``[0, 1]``.
+        height; ``False``: none. Its extent, checker size and contact shadow are the core's
+        (``dermis._core.frame_clip``).
+    shadow : float, optional
+        Darkness of the contact shadow on the floor, ``[0, 1]`` (default the core's, 0.45).
     background : sequence of 3 floats
     cull_backfaces : bool
         Leave on for closed meshes; turn off for open ones (clothing, single-sided planes).
@@ -259,7 +212,7 @@ def iter_frames(
     azimuth: float = 30.0,
     elevation: float = 15.0,
     floor: bool | float = True,
-    shadow: float = 0.45,
+    shadow: float | None = None,
     background: Sequence[float] = BACKGROUND,
     cull_backfaces: bool = True,
 ) -> Iterator[np.ndarray]:
@@ -278,23 +231,17 @@ def iter_frames(
     if scalars is not None:
         colors = scalar_colors(scalars, colormap, vmin=vmin, vmax=vmax)
     c = _as_colors(colors, frames, n)
-    frame_lo, frame_hi = _extents(v)
-    if isinstance(camera, str):
-        eyes, targets = _cameras(frame_lo, frame_hi, camera, azimuth=azimuth, elevation=elevation, fov=fov,
-                                 aspect=width / height)
-    else:
+    # The camera and floor of the whole clip, from the core (one pass over the vertices).
+    framing = camera if isinstance(camera, str) else None
+    eyes, targets, floor_spec = _core.frame_clip(
+        v, framing, floor is not False, None if isinstance(floor, bool) else float(floor),
+        azimuth=azimuth, elevation=elevation, fov=fov, aspect=width / height, shadow=shadow,
+    )
+    if framing is None:
         eyes = np.ascontiguousarray(np.reshape(camera[0], (-1, 3)), np.float32)
         targets = np.ascontiguousarray(np.reshape(camera[1], (-1, 3)), np.float32)
     if len(eyes) not in (1, frames) or len(targets) != len(eyes):
         raise ValueError(f"camera: {len(eyes)} eyes and {len(targets)} targets for {frames} frames (need 1 or {frames} of each)")
-    floor_spec = None
-    if floor is not False:
-        lo, hi = frame_lo.min(axis=0), frame_hi.max(axis=0)
-        centre = (lo + hi) / 2
-        body = float(_bounds(frame_lo, frame_hi)[1].max())
-        clip = float(np.linalg.norm((hi - lo)[[0, 2]]) / 2)
-        height_y = float(lo[1]) if floor is True else float(floor)
-        floor_spec = (height_y, float(centre[0]), float(centre[2]), clip + 2.5 * max(body, 1e-3), _tile(body), float(shadow))
     options = dict(
         width=int(width),
         height=int(height),

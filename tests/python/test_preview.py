@@ -309,10 +309,12 @@ def test_same_bytes_whatever_the_thread_count():
 
 
 def test_frame_extents_match_numpy():
-    # Chunked, transposed reduction (across chunk boundaries, NaN included) == the plain one.
+    # The core's per-frame bounds, which frame the camera and the floor (NaN included), == numpy's.
+    from dermis import _core
+
     rng = np.random.default_rng(1)
     v = rng.normal(size=(130, 500, 3)).astype(np.float32)
     v[70, 3, 1] = np.nan
-    lo, hi = preview._extents(v, chunk=64)
+    lo, hi = _core.clip_bounds(v)
     np.testing.assert_array_equal(lo, v.min(axis=1))
     np.testing.assert_array_equal(hi, v.max(axis=1))

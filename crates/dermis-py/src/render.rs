@@ -3,7 +3,7 @@
 //! Inputs are borrowed without copying (they must be C-contiguous float32/int32; the Python
 //! wrappers in `dermis.preview` convert), and the GIL is released while frames render.
 
-use dermis::render::{self as core, Camera, Colormap, Floor, Lights, RenderOptions};
+use dermis::render::{self as core, Camera, ClipBounds, Colormap, Floor, Framing, Lights, RenderOptions};
 use glam::Vec3;
 use numpy::ndarray::{Array2, Array4};
 use numpy::{IntoPyArray, PyArray2, PyArray4, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArrayDyn, PyUntypedArrayMethods};
@@ -109,6 +109,97 @@ fn render<'py>(
     Ok(Array4::from_shape_vec((frames, height, width, 3), out).expect("length checked").into_pyarray(py))
 }
 
+/// The bounds of `vertices` (`[F, n, 3]` or `[n, 3]`), checked for shape.
+fn clip_bounds_of(vertices: &PyReadonlyArrayDyn<'_, f32>) -> PyResult<ClipBounds> {
+    let (positions, lead) = as_points(vertices, "vertices")?;
+    let frames = match lead.len() {
+        1 => 1,
+        2 => lead[0],
+        _ => return Err(PyValueError::new_err(format!("vertices: expected [F, n, 3] or [n, 3], got {:?}", vertices.shape()))),
+    };
+    ClipBounds::of(positions, frames).map_err(to_py_err)
+}
+
+/// Points as a ``[k, 3]`` float32 array.
+fn points_array<'py>(py: Python<'py>, points: impl Iterator<Item = Vec3>) -> Bound<'py, PyArray2<f32>> {
+    let points: Vec<Vec3> = points.collect();
+    points_to_array(&points).into_pyarray(py)
+}
+
+/// Per-frame bounding boxes of a clip.
+///
+/// Parameters
+/// ----------
+/// vertices : numpy.ndarray
+///     ``[F, n, 3]`` or ``[n, 3]`` float32, C-contiguous.
+///
+/// Returns
+/// -------
+/// lo, hi : numpy.ndarray
+///     ``[F, 3]`` float32 corners; a NaN coordinate makes that coordinate of its frame NaN.
+#[pyfunction]
+fn clip_bounds<'py>(py: Python<'py>, vertices: PyReadonlyArrayDyn<'py, f32>) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<f32>>)> {
+    let b = clip_bounds_of(&vertices)?;
+    Ok((points_array(py, b.lo.iter().copied()), points_array(py, b.hi.iter().copied())))
+}
+
+/// The preview camera and floor for a whole clip (``dermis::render::ClipBounds``).
+///
+/// Parameters
+/// ----------
+/// vertices : numpy.ndarray
+///     ``[F, n, 3]`` or ``[n, 3]`` float32, C-contiguous, metres, Y up.
+/// camera : {"fixed", "follow"} or None
+///     ``fixed``: one camera framing every frame; ``follow``: one per frame at the same
+///     distance and direction, aimed at the frame's bounding-box centre; None: no cameras.
+/// floor : bool
+///     Whether to place a floor.
+/// floor_height : float or None
+///     Its height; None: under the clip's lowest vertex.
+/// azimuth, elevation, fov : float
+///     Degrees: around Y from +Z towards +X, above the horizon, vertical field of view.
+/// aspect : float
+///     Image width / height.
+/// shadow : float or None
+///     Darkness of the contact shadow in ``[0, 1]``; None: the core's default.
+///
+/// Returns
+/// -------
+/// eyes, targets : numpy.ndarray or None
+///     ``[1, 3]`` (fixed) or ``[F, 3]`` (follow) float32; None without a camera.
+/// floor : tuple of 6 floats or None
+///     ``(height, center_x, center_z, radius, tile, shadow)``, as :func:`render` takes it.
+#[pyfunction]
+#[pyo3(signature = (vertices, camera=None, floor=true, floor_height=None, *, azimuth=30.0, elevation=15.0, fov=40.0, aspect=4.0 / 3.0, shadow=None))]
+#[allow(clippy::too_many_arguments)]
+fn frame_clip<'py>(
+    py: Python<'py>,
+    vertices: PyReadonlyArrayDyn<'py, f32>,
+    camera: Option<&str>,
+    floor: bool,
+    floor_height: Option<f32>,
+    azimuth: f32,
+    elevation: f32,
+    fov: f32,
+    aspect: f32,
+    shadow: Option<f32>,
+) -> PyResult<(Option<Bound<'py, PyArray2<f32>>>, Option<Bound<'py, PyArray2<f32>>>, Option<(f32, f32, f32, f32, f32, f32)>)> {
+    let framing = camera.map(Framing::from_name).transpose().map_err(to_py_err)?;
+    let bounds = clip_bounds_of(&vertices)?;
+    let (eyes, targets) = match framing {
+        Some(framing) => {
+            let cameras = bounds.cameras(framing, azimuth, elevation, fov, aspect);
+            (Some(points_array(py, cameras.iter().map(|c| c.eye))), Some(points_array(py, cameras.iter().map(|c| c.target))))
+        }
+        None => (None, None),
+    };
+    let floor = floor.then(|| {
+        let f = bounds.floor(floor_height);
+        (f.height, f.center[0], f.center[1], f.radius, f.tile, shadow.unwrap_or(f.shadow))
+    });
+    Ok((eyes, targets, floor))
+}
+
 /// A near plane in proportion to the viewing distance: close enough for any framed object,
 /// far enough to keep depth precision.
 fn near_for(eye: Vec3, target: Vec3) -> f32 {
@@ -173,6 +264,11 @@ fn points_to_array(points: &[Vec3]) -> Array2<f32> {
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(render, m)?)?;
+    m.add_function(wrap_pyfunction!(clip_bounds, m)?)?;
+    m.add_function(wrap_pyfunction!(frame_clip, m)?)?;
+    let defaults = RenderOptions::default();
+    let [r, g, b] = defaults.background.to_array().map(f64::from);
+    m.add("PREVIEW_BACKGROUND", (r, g, b))?;
     m.add_function(wrap_pyfunction!(colormap, m)?)?;
     m.add_function(wrap_pyfunction!(categorical_colors, m)?)?;
     Ok(())

@@ -36,6 +36,7 @@
 //! top row first: byte `3 * (y * width + x) + c`.
 
 pub mod colormap;
+mod framing;
 mod raster;
 
 use glam::{Mat4, Vec3};
@@ -44,6 +45,7 @@ use rayon::prelude::*;
 use crate::error::{Error, Result};
 
 pub use colormap::{categorical_color, labels_to_colors, scalars_to_colors, Colormap};
+pub use framing::{ClipBounds, Framing, FLOOR_MARGIN};
 
 /// Rows per parallel band. Fixed (not derived from the thread count) for determinism.
 pub const BAND_ROWS: usize = 16;
@@ -145,14 +147,24 @@ pub struct Floor {
 }
 
 impl Floor {
-    /// A floor at `height` under a scene of the given centre and radius.
+    /// A floor at `height` under a scene of the given centre and radius that stays in place:
+    /// [`Floor::spanning`] with the radius as both the reach and the body.
     pub fn under(height: f32, center: Vec3, radius: f32) -> Self {
-        let radius = radius.max(1e-3);
+        Floor::spanning(height, center, radius, radius)
+    }
+
+    /// A floor at `height` centred under `center`, reaching `reach` (the horizontal
+    /// half-extent of everything drawn, e.g. the ground a clip travels over) plus
+    /// [`FLOOR_MARGIN`] times `body` (the figure's radius), with checkers about a quarter of
+    /// the body (1, 2 or 5 times a power of ten), the default colours and a contact shadow of
+    /// 0.45.
+    pub fn spanning(height: f32, center: Vec3, reach: f32, body: f32) -> Self {
+        let body = body.max(1e-3);
         Floor {
             height,
             center: [center.x, center.z],
-            radius: 3.0 * radius,
-            tile: tile_size(radius),
+            radius: reach.max(0.0) + FLOOR_MARGIN * body,
+            tile: tile_size(body),
             colors: [Vec3::splat(0.80), Vec3::splat(0.68)],
             shadow: 0.45,
         }

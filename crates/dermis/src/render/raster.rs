@@ -857,7 +857,8 @@ mod tests {
 
     #[test]
     fn shadow_blurred_where_needed_equals_the_whole_grid_blurred() {
-        let floor = Floor::under(0.0, Vec3::ZERO, 1.0);
+        // Radius 3: the clouds against the edges below sit at the edges of its shadow grid.
+        let floor = Floor { radius: 3.0, ..Floor::under(0.0, Vec3::ZERO, 1.0) };
         // Clouds of points: in the middle, against two edges of the grid, and partly outside.
         for (centre, spread) in [(Vec3::new(0.1, 0.3, -0.2), 0.5), (Vec3::new(-2.95, 0.1, 2.9), 0.2), (Vec3::new(3.1, 0.0, 0.0), 0.3)] {
             let points: Vec<Vec3> = (0..500).map(|i| centre + spread * Vec3::new((i as f32 * 1.3).sin(), (i as f32 * 0.7).cos().abs(), (i as f32 * 2.1).cos())).collect();
