@@ -264,3 +264,24 @@ fn feet_keep_their_own_pitch_when_the_toe_joint_sits_elsewhere() {
     let cos = bone_direction_cosines(&r, &src);
     assert!(cos.iter().all(|&c| c > 0.9999), "worst {}", cos.iter().copied().fold(1.0, f64::min));
 }
+
+#[test]
+fn rest_alignment_alone_finds_axes_scale_offsets_and_feet() {
+    // The rest-pose stage on its own, before any frame: a Z-up, inch-sized copy of the
+    // character's own skeleton aligns with the identity offsets, the axes turning it back
+    // upright and the scale converting inches to metres; the floor bones are the feet.
+    let c = procedural_character();
+    let q = DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2);
+    let source = turned_and_scaled(&rom(), q, 1.0 / 0.0254).skeleton;
+    let m = resolve_map(&identity_map(&c.skeleton), &c.skeleton, &source).unwrap();
+    let mapping: Vec<(usize, usize)> = m.iter().enumerate().filter_map(|(j, i)| i.map(|i| (j, i))).collect();
+    let rest = RestPoses::new(&source, &c.skeleton);
+    let a = align_rest_poses(&source, &c.skeleton, &m, &mapping, &rest);
+    assert!(DMat3::from_quat(q.inverse()).abs_diff_eq(a.axes, 1e-12), "{:?}", a.axes);
+    assert!((a.scale - 0.0254).abs() < 1e-12, "{}", a.scale);
+    assert!(a.offsets.iter().all(|o| angle(*o, DQuat::IDENTITY) < 1e-9));
+    let mut floor: Vec<&str> = a.bones.iter().filter(|b| b.floor).map(|b| c.skeleton.names[b.joint].as_str()).collect();
+    floor.sort_unstable();
+    assert_eq!(floor, ["lfoot", "rfoot"]);
+    assert_eq!(hips_joint(&source, &mapping), c.skeleton.index_of("root").unwrap());
+}
