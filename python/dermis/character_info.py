@@ -18,9 +18,9 @@ def describe_character(
     Parameters
     ----------
     path : str or os.PathLike
-        ``.glb``, ``.gltf`` or ``.obj``. For a MakeHuman base mesh, also pass ``skeleton``
-        (``.mhskel``) and ``weights`` (``.mhw``); when both are omitted and ``default.mhskel``
-        and ``default_weights.mhw`` lie beside a file named ``base.obj``, they are used.
+        Any file :func:`dermis.load_character` reads (a MakeHuman base mesh binds to the rig
+        beside it); ``skeleton`` (``.mhskel``) and ``weights`` (``.mhw``) name a MakeHuman rig
+        explicitly.
 
     Returns
     -------
@@ -31,10 +31,6 @@ def describe_character(
     from dermis import load_character
 
     p = Path(path)
-    if skeleton is None and weights is None and p.name == "base.obj":
-        s, w = p.with_name("default.mhskel"), p.with_name("default_weights.mhw")
-        if s.is_file() and w.is_file():
-            skeleton, weights = s, w
     c = load_character(p, skeleton=skeleton, weights=weights)
     v = c.vertices
     lines = [

@@ -1,16 +1,13 @@
-"""Loading motion capture: BVH and Acclaim ASF/AMC, dispatched by file extension."""
+"""Loading motion capture: BVH and Acclaim ASF/AMC, recognised by the core's one loader."""
 
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
-from dermis._core import Motion, load_acclaim, load_bvh, sample_motion
+from dermis._core import Motion, sample_motion
+from dermis import _core
 
-__all__ = ["Motion", "load_motion", "sample_motion", "MOTION_SUFFIXES"]
-
-#: File extensions :func:`load_motion` understands.
-MOTION_SUFFIXES = (".bvh", ".asf", ".amc")
+__all__ = ["Motion", "load_motion", "sample_motion"]
 
 PathLike = str | os.PathLike[str]
 
@@ -21,9 +18,10 @@ def load_motion(path: PathLike, amc_path: PathLike | None = None, fps: float | N
     Parameters
     ----------
     path : str or os.PathLike
-        A ``.bvh`` file, or the ``.asf`` skeleton of an Acclaim pair.
+        A BVH file, or one file of an Acclaim pair (the ``.asf`` skeleton or the ``.amc``
+        motion; the two may be given in either order). Formats are recognised by their bytes.
     amc_path : str or os.PathLike, optional
-        The ``.amc`` motion, required with an ``.asf`` (the two may be given in either order).
+        The other file of an Acclaim pair.
     fps : float, optional
         Frame rate. Acclaim files store none: default 120 (the CMU capture rate). For BVH the
         default is ``1 / Frame Time`` from the file; a value given here overrides it.
@@ -39,21 +37,11 @@ def load_motion(path: PathLike, amc_path: PathLike | None = None, fps: float | N
     Raises
     ------
     FileNotFoundError
-        A file does not exist.
-    ValueError
-        A file is malformed (the message names ``file:line`` and what was expected), or the
-        extensions do not make a BVH file or an ASF/AMC pair.
+        A file does not exist (``dermis.NotFoundError``).
+    dermis.ParseError
+        A file is malformed (``.path`` and ``.line`` say where), or is not a motion.
+    dermis.InvalidInputError
+        An Acclaim file without its partner, or two files that are not an ASF and an AMC.
     """
-    first = Path(path)
-    kind = first.suffix.lower()
-    if amc_path is None:
-        if kind == ".bvh":
-            return load_bvh(first, fps)
-        if kind in (".asf", ".amc"):
-            raise ValueError(f"{first}: an Acclaim motion needs both files: load_motion(asf_path, amc_path)")
-        raise ValueError(f"{first}: unknown motion format '{kind}' (expected .bvh, or .asf with .amc)")
-    second = Path(amc_path)
-    pair = {kind: first, second.suffix.lower(): second}
-    if set(pair) != {".asf", ".amc"}:
-        raise ValueError(f"{first}, {second}: expected an .asf skeleton and an .amc motion")
-    return load_acclaim(pair[".asf"], pair[".amc"], 120.0 if fps is None else fps, to_metres)
+    paths = [path] if amc_path is None else [path, amc_path]
+    return _core.load_motion(*paths, fps=fps, to_metres=to_metres)

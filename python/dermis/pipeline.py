@@ -117,6 +117,30 @@ def load_motion_arg(paths: Sequence[str | os.PathLike] | None, character=None):
     return dermis.load_motion(*paths)
 
 
+def group_files(files: Sequence[str | os.PathLike]) -> list[list[Path]]:
+    """A command line's files in the groups the loaders take: each file judged by its bytes
+    (:func:`dermis._core.recognise`, as the loaders judge it), an Acclaim skeleton and its motion
+    (in either order, one after the other) as one group, ``builtin`` alone."""
+    from dermis._core import recognise
+
+    paths = [Path(f) for f in files]
+    kinds = ["builtin" if str(p) == "builtin" else recognise(p) for p in paths]
+    groups: list[list[Path]] = []
+    i = 0
+    while i < len(paths):
+        if kinds[i] in ("asf", "amc"):
+            partner = "amc" if kinds[i] == "asf" else "asf"
+            if i + 1 >= len(paths) or kinds[i + 1] != partner:
+                raise ValueError(f"{paths[i]}: an Acclaim {kinds[i].upper()} file must be followed by its {partner.upper()} "
+                                 "(SKELETON.asf MOTION.amc)")
+            groups.append(paths[i:i + 2])
+            i += 2
+        else:
+            groups.append([paths[i]])
+            i += 1
+    return groups
+
+
 def default_weight_method(character) -> str:
     """Authored weights where the character has them, else bone heat."""
     return "authored" if character.weights is not None else "heat"

@@ -173,9 +173,14 @@ def test_bad_input_names_the_element(tmp_path):
     gltf.write_text(json.dumps({"asset": {"version": "2.0"}, "buffers": [{"byteLength": 4, "uri": "../x.bin"}]}))
     with pytest.raises(ValueError, match=r"buffers\[0\].*leaves the glTF file's folder"):
         dermis.load_character(gltf)
-    with pytest.raises(ValueError, match="unknown character format"):
-        dermis.load_character(tmp_path / "x.fbx")
-    with pytest.raises(ValueError, match="both skeleton"):
+    fbx = tmp_path / "x.fbx"
+    fbx.write_bytes(b"Kaydara FBX Binary  \x00\x1a\x00" + bytes(64))
+    with pytest.raises(dermis.ParseError, match="FBX is not supported"):
+        dermis.load_character(fbx)
+    with pytest.raises(FileNotFoundError, match="no such character file"):
+        dermis.load_character(tmp_path / "missing.obj")
+    # A MakeHuman skeleton must be a .mhskel (JSON), not the mesh itself.
+    with pytest.raises(dermis.ParseError, match=r"bad\.obj"):
         dermis.load_character(bad, skeleton=bad)
 
 

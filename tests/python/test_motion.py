@@ -145,8 +145,10 @@ def test_bad_files_raise_value_error_with_file_and_line(data_dir, tmp_path):
         dermis.load_motion(asf, bad_amc)
     with pytest.raises(FileNotFoundError):
         dermis.load_motion(tmp_path / "missing.bvh")
-    with pytest.raises(ValueError, match="unknown motion format"):
-        dermis.load_motion(tmp_path / "x.fbx")
+    junk = tmp_path / "x.fbx"
+    junk.write_bytes(b"\x00\x01garbage")
+    with pytest.raises(dermis.ParseError, match=r"x\.fbx: not a motion file"):
+        dermis.load_motion(junk)
     with pytest.raises(ValueError, match="needs both files"):
         dermis.load_motion(asf)
 

@@ -5,7 +5,8 @@
 //! `load_motion` returns), its name beside it; writers take a `Motion`, or local transforms
 //! `[F, J, 4, 4]` float64 with a frame rate.
 
-use dermis::character::{self, Character, Scene};
+use dermis::character::{self, Character};
+use dermis::io::{self, CharacterOptions};
 use dermis::motion::Motion;
 use glam::Vec3;
 use numpy::{AllowTypeChange, IntoPyArray, PyArray2, PyArrayLike2, PyArrayLike3, PyArrayLike4, PyUntypedArrayMethods};
@@ -185,33 +186,30 @@ impl PyCharacter {
     }
 }
 
-/// Loads a character; the format comes from the extension.
+/// Loads a character (the core's ``io::load_character``), its format recognised by its bytes.
 ///
 /// Parameters
 /// ----------
 /// path : str or os.PathLike
-///     ``.glb``/``.gltf`` (mesh, rig, weights, animation) or ``.obj`` (mesh only). A MakeHuman
-///     base mesh is an ``.obj`` given with ``skeleton`` and ``weights``.
+///     ``.glb``/``.gltf`` (mesh, rig, weights, animations), ``.obj`` (a mesh; a MakeHuman base
+///     mesh binds to the one ``.mhskel`` beside it), or a MakeHuman ``.mhskel``.
 /// skeleton : str or os.PathLike, optional
-///     MakeHuman ``.mhskel`` file (with an ``.obj`` path).
+///     MakeHuman ``.mhskel`` to bind an ``.obj`` to (default: the one beside it).
 /// weights : str or os.PathLike, optional
-///     MakeHuman ``.mhw`` file (with ``skeleton``).
+///     MakeHuman ``.mhw`` (default: the one the skeleton names, or the one beside it).
+/// mesh_only : bool, default False
+///     Read an ``.obj`` as a bare mesh even when a rig lies beside it.
 ///
 /// Returns
 /// -------
 /// Character
 #[pyfunction]
-#[pyo3(signature = (path, skeleton=None, weights=None))]
-fn load_character(py: Python<'_>, path: std::path::PathBuf, skeleton: Option<std::path::PathBuf>, weights: Option<std::path::PathBuf>) -> PyResult<PyCharacter> {
-    let scene: Scene = py
-        .allow_threads(|| match (&skeleton, &weights) {
-            (Some(s), Some(w)) => character::load_makehuman(&path, s, w).map(|c| Scene { character: c, animations: vec![] }),
-            (None, None) => character::load(&path),
-            _ => Err(dermis::Error::invalid("load_character", "a MakeHuman character needs both skeleton= (.mhskel) and weights= (.mhw)")),
-        })
-        .map_err(to_py_err)?;
-    let animation = scene.animations.into_iter().next();
-    Ok(PyCharacter { inner: scene.character, animation })
+#[pyo3(signature = (path, skeleton=None, weights=None, mesh_only=false))]
+fn load_character(py: Python<'_>, path: std::path::PathBuf, skeleton: Option<std::path::PathBuf>, weights: Option<std::path::PathBuf>, mesh_only: bool) -> PyResult<PyCharacter> {
+    let options = CharacterOptions { skeleton, weights, mesh_only };
+    let loaded = py.allow_threads(|| io::load_character(&path, &options)).map_err(to_py_err)?;
+    let animation = loaded.animations.into_iter().next();
+    Ok(PyCharacter { inner: loaded.character, animation })
 }
 
 /// An animation argument: a `Motion` on the character's skeleton (same joint names, in

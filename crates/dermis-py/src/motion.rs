@@ -1,7 +1,8 @@
-//! `dermis.Motion` and the motion readers: BVH, Acclaim ASF/AMC, the built-in sample.
+//! `dermis.Motion`, `dermis.load_motion` (the core's one motion loader) and the built-in sample.
 
 use dermis::motion::bvh::{write_bvh, write_bvh_string, BvhLayout};
-use dermis::motion::{acclaim_to_bvh, read_acclaim, read_bvh, AcclaimOptions, Motion};
+use dermis::io::{self, FileKind, MotionOptions};
+use dermis::motion::Motion;
 use glam::DMat4;
 use numpy::ndarray::Array3;
 use numpy::{AllowTypeChange, IntoPyArray, PyArray3, PyArray4, PyArrayLike4, PyUntypedArrayMethods};
@@ -164,58 +165,45 @@ impl PyMotion {
     }
 }
 
-/// Reads a BVH file.
+/// Reads a motion (the core's ``io::load_motion``): a BVH file, or an Acclaim ASF skeleton
+/// and its AMC motion in either order, each recognised by its bytes.
 ///
 /// Parameters
 /// ----------
-/// path : str or os.PathLike
-///     The ``.bvh`` file.
-///
+/// *paths : str or os.PathLike
+///     One ``.bvh``, or an ``.asf`` and an ``.amc``.
 /// fps : float, optional
-///     Overrides ``1 / Frame Time``.
+///     Frame rate; default ``1 / Frame Time`` for BVH, 120 for Acclaim (AMC stores none; CMU
+///     captured at 120 Hz).
+/// to_metres : bool, default False
+///     Acclaim only: convert lengths with ``metres = value * 0.0254 / length_scale`` (CMU).
 ///
 /// Returns
 /// -------
 /// Motion
-///     Joints in file order; lengths in file units; ``to_bvh`` keeps the file's channels.
+///     BVH: joints in file order, lengths in file units, ``to_bvh`` keeps the file's channels.
+///     Acclaim: joint 0 is ``root``, then the bones depth-first; ``to_bvh`` writes the leaf
+///     bones' ends as End Sites.
 #[pyfunction]
-#[pyo3(signature = (path, fps = None))]
-fn load_bvh(py: Python<'_>, path: std::path::PathBuf, fps: Option<f64>) -> PyResult<PyMotion> {
-    let mut bvh = py.allow_threads(|| read_bvh(&path)).map_err(to_py_err)?;
-    if let Some(fps) = fps {
-        if !(fps.is_finite() && fps > 0.0) {
-            return Err(value_error(format!("fps = {fps} is not a positive frame rate")));
-        }
-        bvh.motion.fps = fps;
-    }
-    Ok(PyMotion::wrap(bvh.motion, Some(bvh.layout), bvh.warnings))
+#[pyo3(signature = (*paths, fps = None, to_metres = false))]
+fn load_motion(py: Python<'_>, paths: Vec<std::path::PathBuf>, fps: Option<f64>, to_metres: bool) -> PyResult<PyMotion> {
+    let loaded = py.allow_threads(|| io::load_motion(&paths, &MotionOptions { fps, to_metres })).map_err(to_py_err)?;
+    let units = loaded.asf.as_ref().map(|asf| (asf.length_scale, loaded.unit_scale));
+    let mut m = PyMotion::wrap(loaded.motion, Some(loaded.layout), loaded.warnings);
+    m.acclaim_units = units;
+    Ok(m)
 }
 
-/// Reads an Acclaim ASF skeleton and AMC motion.
-///
-/// Parameters
-/// ----------
-/// asf_path, amc_path : str or os.PathLike
-///     The skeleton and the motion.
-/// fps : float, default 120.0
-///     Frame rate to assign (AMC files store none; CMU captured at 120 Hz).
-/// to_metres : bool, default False
-///     Convert lengths with ``metres = value * 0.0254 / length_scale`` (the CMU convention).
-///
-/// Returns
-/// -------
-/// Motion
-///     Joint 0 is ``root``, then the bones depth-first; ``to_bvh`` writes the leaf bones'
-///     ends as End Sites.
+/// What a file is, judged by its bytes as the loaders judge it: ``"character"``, ``"bvh"``,
+/// ``"asf"`` or ``"amc"`` (the core's ``io::recognise``).
 #[pyfunction]
-#[pyo3(signature = (asf_path, amc_path, fps = 120.0, to_metres = false))]
-fn load_acclaim(py: Python<'_>, asf_path: std::path::PathBuf, amc_path: std::path::PathBuf, fps: f64, to_metres: bool) -> PyResult<PyMotion> {
-    let acc = py.allow_threads(|| read_acclaim(&asf_path, &amc_path, &AcclaimOptions { fps, to_metres })).map_err(to_py_err)?;
-    let layout = acclaim_to_bvh(&acc);
-    let units = (acc.asf.length_scale, acc.unit_scale);
-    let mut m = PyMotion::wrap(acc.motion, Some(layout), acc.warnings);
-    m.acclaim_units = Some(units);
-    Ok(m)
+fn recognise(path: std::path::PathBuf) -> PyResult<&'static str> {
+    Ok(match io::recognise(&path).map_err(to_py_err)? {
+        FileKind::Character => "character",
+        FileKind::Bvh => "bvh",
+        FileKind::Asf => "asf",
+        FileKind::Amc => "amc",
+    })
 }
 
 /// The built-in sample: a 9-joint stick figure walking two steps, 9 frames at 4 fps, metres.
@@ -227,8 +215,8 @@ fn sample_motion() -> PyResult<PyMotion> {
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyMotion>()?;
-    m.add_function(wrap_pyfunction!(load_bvh, m)?)?;
-    m.add_function(wrap_pyfunction!(load_acclaim, m)?)?;
+    m.add_function(wrap_pyfunction!(load_motion, m)?)?;
+    m.add_function(wrap_pyfunction!(recognise, m)?)?;
     m.add_function(wrap_pyfunction!(sample_motion, m)?)?;
     Ok(())
 }

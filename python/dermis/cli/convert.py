@@ -22,9 +22,6 @@ def run(args: argparse.Namespace) -> int:
     if out.suffix.lower() != ".bvh":
         print(f"dermis convert: {out}: the output must be a .bvh file")
         return 2
-    for p in inputs:
-        if not p.exists():
-            raise FileNotFoundError(f"{p}: no such file")
     if out.resolve() in {p.resolve() for p in inputs}:
         print(f"dermis convert: {out}: the output would overwrite an input")
         return 2

@@ -45,22 +45,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
-def group_motions(paths: list[str]) -> list[list[str]]:
-    """``a.bvh b.asf b.amc builtin`` → ``[[a.bvh], [b.asf, b.amc], [builtin]]``."""
-    groups: list[list[str]] = []
-    i = 0
-    while i < len(paths):
-        if paths[i].lower().endswith(".asf"):
-            if i + 1 >= len(paths) or not paths[i + 1].lower().endswith(".amc"):
-                raise FileNotFoundError(f"{paths[i]}: an .asf must be followed by its .amc")
-            groups.append(paths[i:i + 2])
-            i += 2
-        else:
-            groups.append([paths[i]])
-            i += 1
-    return groups
-
-
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -72,8 +56,8 @@ def run(args: argparse.Namespace) -> int:
     characters = [ev.CharacterInput(Path(c).stem if c != "builtin" else "procedural",
                                     pipeline.load_character_arg(c)) for c in args.characters]
     motions = []
-    for group in group_motions(args.motions):
-        label = Path(group[-1]).stem if group[0] != "builtin" else "range_of_motion"
+    for group in pipeline.group_files(args.motions):
+        label = group[-1].stem if str(group[0]) != "builtin" else "range_of_motion"
         motions.append(ev.MotionInput(label, pipeline.load_motion_arg(group, None)))
     bar = tqdm(desc="evaluate", unit="step", leave=False)
 

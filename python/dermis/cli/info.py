@@ -1,18 +1,18 @@
 """``dermis info FILE...``: what a file holds (joints, frames, fps, duration, bounding box).
 
-Files are described by type: :data:`DESCRIBERS` maps an extension to a function returning the
-lines to print. Acclaim files come in pairs: an ``.asf`` followed by an ``.amc`` is one motion.
+Files are described by what their bytes say they are (the core's loaders recognise them);
+Acclaim files come in pairs: an ``.asf`` followed by its ``.amc`` is one motion.
 """
 
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 import dermis
+from dermis import pipeline
 from dermis.character_info import describe_character
 from dermis.motion import Motion
 
@@ -37,50 +37,16 @@ def describe_motion(motion: Motion, title: str) -> list[str]:
     return lines
 
 
-def _describe_bvh(paths: list[Path], args: argparse.Namespace) -> list[str]:
-    return describe_motion(dermis.load_motion(paths[0]), f"{paths[0]}: BVH motion")
-
-
-def _describe_acclaim(paths: list[Path], args: argparse.Namespace) -> list[str]:
+def _describe_motion(paths: list[Path], args: argparse.Namespace) -> list[str]:
+    if len(paths) == 1:
+        return describe_motion(dermis.load_motion(paths[0], fps=args.fps), f"{paths[0]}: BVH motion")
     motion = dermis.load_motion(paths[0], paths[1], fps=args.fps, to_metres=args.to_metres)
     units = "metres" if args.to_metres else "file units"
     return describe_motion(motion, f"{paths[0]} + {paths[1]}: Acclaim ASF/AMC motion ({units})")
 
 
-#: extension → (number of files it takes, describer). An ``.asf`` takes the next ``.amc``.
 def _describe_character(paths: list[Path], args: argparse.Namespace) -> list[str]:
     return describe_character(paths[0])
-
-
-DESCRIBERS: dict[str, tuple[int, Callable[[list[Path], argparse.Namespace], list[str]]]] = {
-    ".bvh": (1, _describe_bvh),
-    ".asf": (2, _describe_acclaim),
-    ".glb": (1, _describe_character),
-    ".gltf": (1, _describe_character),
-    ".obj": (1, _describe_character),
-}
-
-
-def _group(files: list[str]) -> list[list[Path]]:
-    """Split the command line into the file groups the describers take."""
-    paths = [Path(f) for f in files]
-    groups: list[list[Path]] = []
-    i = 0
-    while i < len(paths):
-        p = paths[i]
-        suffix = p.suffix.lower()
-        if suffix == ".amc":
-            raise ValueError(f"{p}: an .amc motion must follow its .asf skeleton (dermis info SKELETON.asf MOTION.amc)")
-        if suffix not in DESCRIBERS:
-            known = ", ".join(sorted(DESCRIBERS))
-            raise ValueError(f"{p}: unknown file type '{suffix}' (known: {known}, .asf followed by .amc)")
-        count = DESCRIBERS[suffix][0]
-        group = paths[i : i + count]
-        if suffix == ".asf" and (len(group) < 2 or group[1].suffix.lower() != ".amc"):
-            raise ValueError(f"{p}: an .asf skeleton must be followed by its .amc motion")
-        groups.append(group)
-        i += count
-    return groups
 
 
 def run(args: argparse.Namespace) -> int:
@@ -91,11 +57,11 @@ def run(args: argparse.Namespace) -> int:
     if not args.files:
         print("dermis info: give FILE... or --sample")
         return 2
-    for p in args.files:
-        if not Path(p).exists():
-            raise FileNotFoundError(f"{p}: no such file")
-    for group in _group(args.files):
-        print("\n".join(DESCRIBERS[group[0].suffix.lower()][1](group, args)))
+    from dermis._core import recognise
+
+    for group in pipeline.group_files(args.files):
+        describe = _describe_character if recognise(group[0]) == "character" else _describe_motion
+        print("\n".join(describe(group, args)))
     return 0
 
 

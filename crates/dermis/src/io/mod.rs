@@ -263,6 +263,45 @@ pub fn load_motion<P: AsRef<Path>>(paths: &[P], options: &MotionOptions) -> Resu
     }
 }
 
+/// What a file is, as [`load_character`] and [`load_motion`] would judge it, without reading
+/// more than its head: for front ends that sort a list of files (an `.asf` takes the `.amc`
+/// that follows it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FileKind {
+    /// A character file (glTF, OBJ, a MakeHuman skeleton).
+    Character,
+    /// A BVH motion.
+    Bvh,
+    /// An Acclaim ASF skeleton.
+    Asf,
+    /// An Acclaim AMC motion.
+    Amc,
+}
+
+/// Recognises `path` (see the [module documentation](self)).
+///
+/// # Errors
+/// [`Error::Io`] (`NotFound`) for a missing file; [`Error::Parse`] for content no reader takes.
+pub fn recognise(path: impl AsRef<Path>) -> Result<FileKind> {
+    let path = path.as_ref();
+    require_file(path, "input")?;
+    let head = read_head(path)?;
+    let content = sniff(&head);
+    let by_extension = |ext: &str| has_extension(path, ext);
+    match content {
+        Content::Glb | Content::Json | Content::Obj => Ok(FileKind::Character),
+        Content::Bvh => Ok(FileKind::Bvh),
+        Content::Asf => Ok(FileKind::Asf),
+        Content::Amc => Ok(FileKind::Amc),
+        Content::Comments if by_extension("obj") => Ok(FileKind::Character),
+        Content::Comments if by_extension("bvh") => Ok(FileKind::Bvh),
+        Content::Comments if by_extension("asf") => Ok(FileKind::Asf),
+        Content::Comments if by_extension("amc") => Ok(FileKind::Amc),
+        Content::Fbx => Err(Error::parse(path.display().to_string(), 0, "FBX is not supported: convert the file to glTF (.glb), e.g. with Blender's glTF exporter")),
+        _ => Err(unknown(path, &head, content, "a character or motion file (glTF, OBJ, MakeHuman, BVH, Acclaim .asf/.amc)")),
+    }
+}
+
 /// Which motion file `path` is: BVH, ASF or AMC, by its bytes (by its extension when its
 /// head is all comments).
 fn motion_kind(path: &Path) -> Result<Content> {
