@@ -18,6 +18,17 @@ use pyo3::prelude::*;
 
 pub use crate::errors::{invalid, to_py_err, value_error};
 
+/// An `[n, 3]` float32 array as `[n]` triples: borrowed when C-contiguous, else copied once.
+pub fn points<'a>(array: &'a PyArrayLike2<'_, f32, AllowTypeChange>, what: &str) -> PyResult<Cow<'a, [[f32; 3]]>> {
+    if array.shape()[1] != 3 {
+        return Err(invalid(what, format!("expected shape [n, 3], got {:?}", array.shape())));
+    }
+    Ok(match array.as_slice() {
+        Ok(flat) => Cow::Borrowed(bytemuck::cast_slice(flat)),
+        Err(_) => Cow::Owned(array.as_array().rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect()),
+    })
+}
+
 /// `[n, 3]` points from any array-like, float32, read in place when the layout allows.
 pub struct Points<'py> {
     array: PyArrayLike2<'py, f32, AllowTypeChange>,
@@ -40,10 +51,7 @@ impl<'py> Points<'py> {
 
     /// The points as `[[f32; 3]]`: borrowed when the array is C-contiguous, else copied once.
     pub fn as_slice(&self) -> Cow<'_, [[f32; 3]]> {
-        match self.array.as_slice() {
-            Ok(flat) => Cow::Borrowed(bytemuck::cast_slice(flat)),
-            Err(_) => Cow::Owned(self.array.as_array().rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect()),
-        }
+        points(&self.array, "points").expect("shape checked when built")
     }
 
     /// The points as glam vectors (a copy).
@@ -155,4 +163,21 @@ pub fn matrix_frames(array: &PyArrayLikeDyn<'_, f64, AllowTypeChange>, joints: u
         return Err(invalid(format!("{what}[frame {}, joint {}]", i / 16 / joints, i / 16 % joints), format!("{} is not finite", flat[i])));
     }
     Ok((flat.chunks_exact(16).map(from_row_major).collect(), frames))
+}
+
+/// `[F, J, 4, 4]` or `[J, 4, 4]` row-major float32 skinning palettes → `(F, [F·J] matrices,
+/// whether the array had a frame axis)`.
+pub fn palette_frames(array: &PyArrayLikeDyn<'_, f32, AllowTypeChange>) -> PyResult<(usize, Vec<glam::Mat4>, bool)> {
+    let shape = array.shape().to_vec();
+    let (frames, batched) = match shape.as_slice() {
+        [_, 4, 4] => (1, false),
+        [f, _, 4, 4] => (*f, true),
+        _ => return Err(invalid("transforms", format!("expected shape [F, J, 4, 4] or [J, 4, 4], got {shape:?}"))),
+    };
+    let flat: Cow<'_, [f32]> = match array.as_slice() {
+        Ok(s) => Cow::Borrowed(s),
+        Err(_) => Cow::Owned(array.as_array().iter().copied().collect()),
+    };
+    let mats = flat.chunks_exact(16).map(|rows| glam::Mat4::from_cols_array(rows.try_into().expect("16")).transpose()).collect();
+    Ok((frames, mats, batched))
 }

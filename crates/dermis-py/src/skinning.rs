@@ -14,7 +14,7 @@ use numpy::{AllowTypeChange, IntoPyArray, PyArray2, PyArrayDyn, PyArrayLike2, Py
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
-use crate::convert::to_py_err;
+use crate::convert::{faces_from, palette_frames, points, to_py_err};
 use crate::skeleton::PyWeights;
 
 /// Skin weights quantised to u8 or u16 (indices and weights), moving fewer bytes per vertex.
@@ -107,36 +107,6 @@ fn in_pool_frames<R: Send>(pool: &Option<Arc<rayon::ThreadPool>>, work: usize, f
     }
 }
 
-/// An `[n, 3]` float32 array as `[n]` triples: borrowed when C-contiguous, else copied.
-fn points<'a>(array: &'a PyArrayLike2<'_, f32, AllowTypeChange>, what: &str) -> PyResult<Cow<'a, [[f32; 3]]>> {
-    let shape = array.shape();
-    if shape[1] != 3 {
-        return Err(PyValueError::new_err(format!("{what}: expected shape [n, 3], got {shape:?}")));
-    }
-    Ok(match array.as_slice() {
-        Ok(s) => Cow::Borrowed(s.as_chunks::<3>().0),
-        Err(_) => Cow::Owned(array.as_array().rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect()),
-    })
-}
-
-/// `[F, J, 4, 4]` or `[J, 4, 4]` row-major matrices → (frames, `[F·J]` glam matrices, had a frame axis).
-fn parse_transforms(array: &PyArrayLikeDyn<'_, f32, AllowTypeChange>) -> PyResult<(usize, Vec<Mat4>, bool)> {
-    let shape = array.shape().to_vec();
-    let (frames, joints, batched) = match shape.as_slice() {
-        [j, 4, 4] => (1, *j, false),
-        [f, j, 4, 4] => (*f, *j, true),
-        _ => return Err(PyValueError::new_err(format!("transforms: expected shape [F, J, 4, 4] or [J, 4, 4], got {shape:?}"))),
-    };
-    let view = array.as_array();
-    let flat: Vec<f32> = match array.as_slice() {
-        Ok(s) => s.to_vec(),
-        Err(_) => view.iter().copied().collect(),
-    };
-    let mats = flat.chunks_exact(16).map(|rows| Mat4::from_cols_array(rows.try_into().expect("16")).transpose()).collect::<Vec<_>>();
-    debug_assert_eq!(mats.len(), frames * joints);
-    Ok((frames, mats, batched))
-}
-
 /// The weights argument: `dermis.Weights` or `dermis.CompactWeights`, borrowed.
 fn skin_weights<'a>(weights: &'a Bound<'_, PyAny>) -> PyResult<SkinWeights<'a>> {
     if let Ok(w) = weights.downcast::<PyWeights>() {
@@ -149,23 +119,8 @@ fn skin_weights<'a>(weights: &'a Bound<'_, PyAny>) -> PyResult<SkinWeights<'a>> 
     Err(PyTypeError::new_err(format!("weights: expected dermis.Weights or dermis.CompactWeights, got {}", weights.get_type().name()?)))
 }
 
-fn faces_arg(faces: Option<PyArrayLike2<'_, i64, AllowTypeChange>>) -> PyResult<Option<Vec<[u32; 3]>>> {
-    let Some(f) = faces else { return Ok(None) };
-    if f.shape()[1] != 3 {
-        return Err(PyValueError::new_err(format!("faces: expected shape [m, 3], got {:?}", f.shape())));
-    }
-    let mut out = Vec::with_capacity(f.shape()[0]);
-    for (t, row) in f.as_array().rows().into_iter().enumerate() {
-        let mut tri = [0u32; 3];
-        for (c, &i) in row.iter().enumerate() {
-            if i < 0 || i > u32::MAX as i64 {
-                return Err(PyValueError::new_err(format!("faces[{t}, {c}] = {i} is not a vertex index")));
-            }
-            tri[c] = i as u32;
-        }
-        out.push(tri);
-    }
-    Ok(Some(out))
+fn faces_arg(faces: Option<&Bound<'_, PyAny>>, num_vertices: usize) -> PyResult<Option<Vec<[u32; 3]>>> {
+    faces.map(|f| faces_from(f, num_vertices)).transpose()
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -226,16 +181,16 @@ fn skin<'py>(
     method: &str,
     normals: Option<PyArrayLike2<'py, f32, AllowTypeChange>>,
     threads: Option<usize>,
-    faces: Option<PyArrayLike2<'py, i64, AllowTypeChange>>,
+    faces: Option<&Bound<'py, PyAny>>,
     centres: Option<PyArrayLike2<'py, f32, AllowTypeChange>>,
 ) -> PyResult<PyObject> {
     let pos = points(&vertices, "vertices")?;
     let nrm = normals.as_ref().map(|a| points(a, "normals")).transpose()?;
     let cen = centres.as_ref().map(|a| points(a, "centres")).transpose()?;
     let w = skin_weights(weights)?;
-    let (frames, mats, batched) = parse_transforms(&transforms)?;
+    let (frames, mats, batched) = palette_frames(&transforms)?;
     let joints = mats.len().checked_div(frames).unwrap_or(0);
-    let faces = faces_arg(faces)?;
+    let faces = faces_arg(faces, pos.len())?;
     let pool = pool(threads)?;
     let n = pos.len();
     let with_normals = nrm.is_some();
@@ -299,7 +254,7 @@ impl PySkinner {
         joints: usize,
         method: &str,
         normals: Option<PyArrayLike2<'py, f32, AllowTypeChange>>,
-        faces: Option<PyArrayLike2<'py, i64, AllowTypeChange>>,
+        faces: Option<&Bound<'py, PyAny>>,
         centres: Option<PyArrayLike2<'py, f32, AllowTypeChange>>,
         threads: Option<usize>,
     ) -> PyResult<Self> {
@@ -307,7 +262,7 @@ impl PySkinner {
         let nrm = normals.as_ref().map(|a| points(a, "normals").map(|c| Cow::Owned(c.into_owned()))).transpose()?;
         let cen = centres.as_ref().map(|a| points(a, "centres").map(|c| Cow::Owned(c.into_owned()))).transpose()?;
         let w = owned_weights(skin_weights(weights)?);
-        let faces = faces_arg(faces)?;
+        let faces = faces_arg(faces, pos.len())?;
         let pool = pool(threads)?;
         let skinner = py.allow_threads(|| in_pool(&pool, || build_skinner(Cow::Owned(pos), nrm, w, joints, method, faces.as_deref(), cen)))?;
         Ok(PySkinner { skinner })
@@ -326,7 +281,7 @@ impl PySkinner {
         out_normals: Option<Bound<'py, PyAny>>,
         threads: Option<usize>,
     ) -> PyResult<PyObject> {
-        let (frames, mats, batched) = parse_transforms(&transforms)?;
+        let (frames, mats, batched) = palette_frames(&transforms)?;
         let n = self.skinner.num_vertices();
         let shape: Vec<usize> = if batched { vec![frames, n, 3] } else { vec![n, 3] };
         let op = output_buffer(py, out, &shape, "out")?;
@@ -458,19 +413,19 @@ fn skin_frames<'py>(
     method: &str,
     normals: Option<PyArrayLike2<'py, f32, AllowTypeChange>>,
     threads: Option<usize>,
-    faces: Option<PyArrayLike2<'py, i64, AllowTypeChange>>,
+    faces: Option<&Bound<'py, PyAny>>,
     centres: Option<PyArrayLike2<'py, f32, AllowTypeChange>>,
 ) -> PyResult<PySkinFrames> {
     let pos = points(&vertices, "vertices")?.into_owned();
     let nrm = normals.as_ref().map(|a| points(a, "normals").map(|c| Cow::Owned(c.into_owned()))).transpose()?;
     let cen = centres.as_ref().map(|a| points(a, "centres").map(|c| Cow::Owned(c.into_owned()))).transpose()?;
     let w = owned_weights(skin_weights(weights)?);
-    let (frames, mats, batched) = parse_transforms(&transforms)?;
+    let (frames, mats, batched) = palette_frames(&transforms)?;
     if !batched {
         return Err(PyValueError::new_err("transforms: skin_frames expects [F, J, 4, 4] (use skin for a single [J, 4, 4] frame)"));
     }
     let joints = mats.len().checked_div(frames).unwrap_or(1);
-    let faces = faces_arg(faces)?;
+    let faces = faces_arg(faces, pos.len())?;
     let pool = pool(threads)?;
     let skinner = py.allow_threads(|| in_pool(&pool, || build_skinner(Cow::Owned(pos), nrm, w, joints.max(1), method, faces.as_deref(), cen)))?;
     Ok(PySkinFrames { skinner, transforms: mats, joints: joints.max(1), next: 0, scratch: Scratch::default(), pool })
@@ -502,13 +457,13 @@ fn cor_centres<'py>(
     py: Python<'py>,
     vertices: PyArrayLike2<'py, f32, AllowTypeChange>,
     weights: &PyWeights,
-    faces: Option<PyArrayLike2<'py, i64, AllowTypeChange>>,
+    faces: Option<&Bound<'py, PyAny>>,
     sigma: f64,
     quantization: u32,
     threads: Option<usize>,
 ) -> PyResult<Bound<'py, PyArray2<f32>>> {
     let pos = points(&vertices, "vertices")?;
-    let faces = faces_arg(faces)?;
+    let faces = faces_arg(faces, pos.len())?;
     let pool = pool(threads)?;
     let w = &weights.inner;
     let c = py
