@@ -31,7 +31,7 @@ use serde::Deserialize;
 use crate::character::{compute_normals, Character, Mesh};
 use crate::error::{Error, Result};
 use crate::skeleton::Skeleton;
-use crate::weights::{Weights, MAX_INFLUENCES};
+use crate::mesh::{Weights, MAX_INFLUENCES};
 
 /// MakeHuman lengths are decimetres.
 const DECIMETRE: f64 = 0.1;

@@ -282,7 +282,7 @@ pub(crate) fn centres_of_rotation(positions: &[[f32; 3]], faces: Option<&[[u32; 
 ///
 /// # Errors
 /// As [`crate::skinning::Skinner::new`] for bad shapes, plus bad faces.
-pub fn compute_centres(positions: &[[f32; 3]], faces: Option<&[[u32; 3]]>, weights: &crate::weights::Weights, options: &CorOptions) -> Result<Vec<[f32; 3]>> {
+pub fn compute_centres(positions: &[[f32; 3]], faces: Option<&[[u32; 3]]>, weights: &crate::mesh::Weights, options: &CorOptions) -> Result<Vec<[f32; 3]>> {
     weights.validate(super::kernel::MAX_JOINTS)?;
     if weights.num_vertices() != positions.len() {
         return Err(Error::invalid("weights", format!("weights for {} vertices, but the mesh has {}", weights.num_vertices(), positions.len())));

@@ -30,7 +30,7 @@ use rayon::prelude::*;
 use crate::error::Result;
 use crate::math::rigid::{split_rigid, RigidSplit};
 use crate::skinning::layout::WeightTable;
-use crate::weights::Weights;
+use crate::mesh::Weights;
 
 /// The most joints a skinner takes: joint indices are u16 in every layout the kernels read.
 pub const MAX_JOINTS: usize = 1 << 16;

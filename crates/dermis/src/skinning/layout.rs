@@ -14,7 +14,7 @@
 //! (largest-remainder rounding), so LBS stays affine-invariant.
 
 use crate::error::{Error, Result};
-use crate::weights::Weights;
+use crate::mesh::Weights;
 
 /// A joint-index type a kernel can read (u8, u16, u32).
 pub trait JointIndex: Copy + Send + Sync + 'static {

@@ -27,7 +27,7 @@ use rayon::prelude::*;
 use crate::error::{Error, Result};
 use crate::math::rigid::split_rigid;
 use crate::skinning::layout::{CompactWeights, WeightTable};
-use crate::weights::{Weights, MAX_INFLUENCES};
+use crate::mesh::{Weights, MAX_INFLUENCES};
 
 use super::kernel::{on_this_thread, u16_indices, Inputs, Isa, Needs, Scratch, SkinMethod, WeightsView, HANDOFF_VERTICES, MAX_JOINTS, ON_THIS_THREAD};
 use super::{cor, dqs, lbs, sbs};

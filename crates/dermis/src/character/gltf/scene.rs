@@ -11,7 +11,7 @@ use super::buffers::Ctx;
 use crate::character::{compute_normals, Mesh};
 use crate::error::{Error, Result};
 use crate::skeleton::Skeleton;
-use crate::weights::{Weights, MAX_INFLUENCES};
+use crate::mesh::{Weights, MAX_INFLUENCES};
 
 /// Parent node of every node; errors on a node with two parents or a cycle.
 pub(super) fn node_parents(doc: &Document, file: &str) -> Result<Vec<Option<usize>>> {

@@ -23,7 +23,7 @@ use crate::character::export::write_atomic;
 use crate::character::{Character, Mesh};
 use crate::error::{Error, Result};
 use crate::motion::Motion;
-use crate::weights::Weights;
+use crate::mesh::Weights;
 
 const FLOAT: u32 = 5126;
 const UNSIGNED_SHORT: u32 = 5123;
