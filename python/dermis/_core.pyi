@@ -2,13 +2,65 @@
 
 import os
 from collections.abc import Callable, Iterator, Sequence
-from typing import Any, Literal
+from typing import Any, Literal, Self, final
 
 import numpy as np
 import numpy.typing as npt
 
+__all__ = [
+    "__version__",
+    "Error",
+    "ParseError",
+    "InvalidInputError",
+    "RetargetError",
+    "IoError",
+    "NotFoundError",
+    "Skeleton",
+    "Weights",
+    "Motion",
+    "load_motion",
+    "recognise",
+    "sample_motion",
+    "deformation_metrics",
+    "two_bone_cylinder",
+    "joints_of_interest",
+    "joint_regions",
+    "render",
+    "clip_bounds",
+    "frame_clip",
+    "PREVIEW_BACKGROUND",
+    "colormap",
+    "categorical_colors",
+    "Retargeted",
+    "procedural_character",
+    "range_of_motion",
+    "range_of_motion_segments",
+    "retarget",
+    "bandwidth_probe",
+    "CompactWeights",
+    "SkinFrames",
+    "Skinner",
+    "skin",
+    "skin_frames",
+    "cor_centres",
+    "Character",
+    "load_character",
+    "save_gltf",
+    "save_gltf_morph",
+    "save_mdd",
+    "save_obj",
+    "save_ply",
+    "compute_weights",
+    "weight_metrics",
+    "weight_methods",
+    "Animated",
+    "animate",
+    "evaluate",
+]
+
 __version__: str
 
+@final
 class Skeleton:
     """A joint hierarchy with its rest (bind) pose.
 
@@ -22,7 +74,7 @@ class Skeleton:
         ``[J, 4, 4]`` rest transform of each joint relative to its parent.
     """
 
-    def __init__(self, names: list[str], parents: npt.ArrayLike, rest_local: npt.ArrayLike) -> None: ...
+    def __new__(cls, names: list[str], parents: npt.ArrayLike, rest_local: npt.ArrayLike) -> Self: ...
 
     @property
     def names(self) -> list[str]: ...
@@ -37,10 +89,11 @@ class Skeleton:
     def index(self, name: str) -> int: ...
     def __len__(self) -> int: ...
 
+@final
 class Weights:
     """Skin weights with ``K`` influences per vertex."""
 
-    def __init__(self, indices: npt.ArrayLike, values: npt.ArrayLike) -> None: ...
+    def __new__(cls, indices: npt.ArrayLike, values: npt.ArrayLike) -> Self: ...
     @property
     def indices(self) -> npt.NDArray[np.int32]:
         """``[n, K]`` joint indices."""
@@ -51,6 +104,7 @@ class Weights:
     def k(self) -> int: ...
     def __len__(self) -> int: ...
 
+@final
 class Motion:
     """A skeleton and its animation: per-frame local transforms of every joint.
 
@@ -64,7 +118,7 @@ class Motion:
         Frames per second, positive.
     """
 
-    def __init__(self, skeleton: Skeleton, local_transforms: npt.ArrayLike, fps: float) -> None: ...
+    def __new__(cls, skeleton: Skeleton, local_transforms: npt.ArrayLike, fps: float) -> Self: ...
     @property
     def skeleton(self) -> Skeleton: ...
     @property
@@ -95,11 +149,13 @@ class Motion:
         """The BVH text :meth:`to_bvh` writes."""
     def __len__(self) -> int: ...
 
-def load_bvh(path: str | os.PathLike[str], fps: float | None = None) -> Motion:
-    """Read a BVH file (``fps = 1 / Frame Time`` unless given)."""
+def load_motion(*paths: str | os.PathLike[str], fps: float | None = None, to_metres: bool = False) -> Motion:
+    """Read a motion: one BVH file, or an Acclaim ASF skeleton and its AMC motion in either
+    order, each recognised by its bytes. ``fps``: default ``1 / Frame Time`` for BVH, 120 for
+    Acclaim; ``to_metres`` (Acclaim only): ``metres = value * 0.0254 / length_scale``."""
 
-def load_acclaim(asf_path: str | os.PathLike[str], amc_path: str | os.PathLike[str], fps: float = 120.0, to_metres: bool = False) -> Motion:
-    """Read an Acclaim ASF skeleton and AMC motion."""
+def recognise(path: str | os.PathLike[str]) -> Literal["character", "bvh", "asf", "amc"]:
+    """What a file is, judged by its bytes as the loaders judge it."""
 
 def sample_motion() -> Motion:
     """The built-in sample: a 9-joint stick figure, 9 frames at 4 fps, metres."""
@@ -188,16 +244,17 @@ def render(
     width: int = 640,
     height: int = 480,
     fov_y: float = 40.0,
-    background: tuple[float, float, float] = (0.93, 0.94, 0.96),
+    background: tuple[float, float, float] | None = None,
     floor: tuple[float, float, float, float, float, float] | None = None,
     cull_backfaces: bool = True,
-    lights: tuple[float, float, float] = (0.22, 0.62, 0.3),
+    lights: tuple[float, float, float] | None = None,
 ) -> npt.NDArray[np.uint8]:
     """Rasterise ``vertices [F, n, 3]`` (or ``[n, 3]``) with ``faces [m, 3]`` and
     ``colors [n, 3]``/``[F, n, 3]`` seen from ``eyes``/``targets [1 or F, 3]``;
     ``floor = (height, center_x, center_z, radius, tile, shadow)``. Returns
     ``[F, height, width, 3]`` uint8. C-contiguous inputs are read without a copy; the GIL is
-    released while rendering."""
+    released while rendering. Defaults: ``background = (0.93, 0.94, 0.96)``,
+    ``lights = (ambient, headlight, fill) = (0.22, 0.62, 0.3)``."""
 
 #: The preview's default background, RGB in ``[0, 1]`` (``RenderOptions::default``).
 PREVIEW_BACKGROUND: tuple[float, float, float]
@@ -238,13 +295,15 @@ def categorical_colors(labels: npt.NDArray[np.int32]) -> npt.NDArray[np.float32]
 # ---- skinning ----------------------------------------------------------------------------
 
 
-Method = Literal["lbs", "dqs", "sbs", "cor"]
-Skinned = npt.NDArray[np.float32] | tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]
+# Stub-only aliases (no runtime counterpart, hence private).
+_Method = Literal["lbs", "dqs", "sbs", "cor"]
+_Skinned = npt.NDArray[np.float32] | tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]
 
+@final
 class CompactWeights:
     """Weights quantised to ``u8`` or ``u16`` indices and values (fewer bytes per vertex)."""
 
-    def __init__(self, weights: Weights, precision: Literal["u8", "u16"] = "u16") -> None: ...
+    def __new__(cls, weights: Weights, precision: Literal["u8", "u16"] = "u16") -> Self: ...
     @property
     def k(self) -> int: ...
     @property
@@ -256,12 +315,12 @@ def skin(
     vertices: npt.ArrayLike,
     weights: Weights | CompactWeights,
     transforms: npt.ArrayLike,
-    method: Method = "lbs",
+    method: _Method = "lbs",
     normals: npt.ArrayLike | None = None,
     threads: int | None = None,
     faces: npt.ArrayLike | None = None,
     centres: npt.ArrayLike | None = None,
-) -> Skinned:
+) -> _Skinned:
     """Skin ``[n, 3]`` vertices by ``[F, J, 4, 4]`` (or ``[J, 4, 4]``) transforms.
 
     Returns ``[F, n, 3]`` (or ``[n, 3]``) float32 positions, or ``(positions, normals)`` when
@@ -271,17 +330,18 @@ def skin(
     thread, where handing it to a pool would cost as much as the work.
     """
 
-class SkinFrames(Iterator[Skinned]):
+@final
+class SkinFrames(Iterator[_Skinned]):
     """One skinned frame per iteration: ``[n, 3]`` float32 (or a positions/normals tuple)."""
 
-    def __next__(self) -> Skinned: ...
+    def __next__(self) -> _Skinned: ...
     def __len__(self) -> int: ...
 
 def skin_frames(
     vertices: npt.ArrayLike,
     weights: Weights | CompactWeights,
     transforms: npt.ArrayLike,
-    method: Method = "lbs",
+    method: _Method = "lbs",
     normals: npt.ArrayLike | None = None,
     threads: int | None = None,
     faces: npt.ArrayLike | None = None,
@@ -289,27 +349,28 @@ def skin_frames(
 ) -> SkinFrames:
     """Like ``skin`` with ``[F, J, 4, 4]`` transforms, but frame by frame (streaming)."""
 
+@final
 class Skinner:
     """A validated, precomputed mesh + weights + method that skins many frames."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         vertices: npt.ArrayLike,
         weights: Weights | CompactWeights,
         joints: int,
-        method: Method = "lbs",
+        method: _Method = "lbs",
         normals: npt.ArrayLike | None = None,
         faces: npt.ArrayLike | None = None,
         centres: npt.ArrayLike | None = None,
         threads: int | None = None,
-    ) -> None: ...
+    ) -> Self: ...
     def skin(
         self,
         transforms: npt.ArrayLike,
         out: npt.NDArray[np.float32] | None = None,
         out_normals: npt.NDArray[np.float32] | None = None,
         threads: int | None = None,
-    ) -> Skinned:
+    ) -> _Skinned:
         """``[F, J, 4, 4]`` → ``[F, n, 3]`` float32, written into ``out`` when given.
 
         ``threads`` as in ``skin``: small work stays on the calling thread, and a batch of
@@ -341,6 +402,7 @@ def cor_centres(
 def bandwidth_probe(mib: int = 128, threads: int | None = None, repeats: int = 5) -> dict[str, float]:
     """``{"copy_gbps", "triad_gbps"}``: STREAM-style memory bandwidth, measured in process."""
 
+@final
 class Character:
     """A mesh bound to a skeleton, with optional authored weights and the file's animation.
 
@@ -349,11 +411,11 @@ class Character:
     either the skeleton's rest pose is the bind pose.
     """
 
-    def __init__(
-        self, name: str, vertices: npt.ArrayLike, faces: npt.ArrayLike, skeleton: Skeleton,
+    def __new__(
+        cls, name: str, vertices: npt.ArrayLike, faces: npt.ArrayLike, skeleton: Skeleton,
         inverse_bind: npt.ArrayLike | None = None, joint_positions: npt.ArrayLike | None = None,
         weights: Weights | None = None, normals: npt.ArrayLike | None = None, uvs: npt.ArrayLike | None = None,
-    ) -> None: ...
+    ) -> Self: ...
 
     @property
     def name(self) -> str: ...
@@ -395,8 +457,11 @@ def load_character(
     path: str | os.PathLike[str],
     skeleton: str | os.PathLike[str] | None = None,
     weights: str | os.PathLike[str] | None = None,
+    mesh_only: bool = False,
 ) -> Character:
-    """Load ``.glb``/``.gltf``/``.obj``; MakeHuman: ``.obj`` plus ``skeleton=.mhskel``, ``weights=.mhw``."""
+    """Load ``.glb``/``.gltf``/``.obj``; MakeHuman: ``.obj`` plus ``skeleton=.mhskel``, ``weights=.mhw``.
+
+    ``mesh_only``: read an ``.obj`` as a bare mesh even when a rig lies beside it."""
 
 def save_gltf(
     path: str | os.PathLike[str],
@@ -424,6 +489,7 @@ def save_obj(path: str | os.PathLike[str], vertices: npt.ArrayLike, faces: npt.A
 def save_ply(path: str | os.PathLike[str], vertices: npt.ArrayLike, faces: npt.ArrayLike) -> None:
     """Write one frame (``[n, 3]`` vertices, ``[m, 3]`` faces) as binary PLY."""
 
+@final
 class Retargeted:
     """A motion put onto a character's skeleton (the result of :func:`retarget`)."""
 
@@ -475,6 +541,7 @@ def weight_metrics(
 ) -> dict[str, Any]:
     """Smoothness, stability (with ``method``) and agreement with ``reference``."""
 
+@final
 class Animated:
     """Everything :func:`animate` made."""
 

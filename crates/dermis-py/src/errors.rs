@@ -37,6 +37,10 @@ class RetargetError(Error, ValueError):
 class IoError(Error, OSError):
     '''The operating system refused a read or a write; ``filename`` names the file.'''
 
+    def __str__(self):
+        # The core's message already names the file; OSError's own format would not.
+        return str(self.args[0]) if self.args else ''
+
 class NotFoundError(IoError, FileNotFoundError):
     '''A file does not exist; ``filename`` names it.'''
 ";

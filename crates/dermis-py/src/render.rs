@@ -37,19 +37,20 @@ fn as_points<'a>(array: &'a PyReadonlyArrayDyn<'_, f32>, what: &str) -> PyResult
 /// width, height : int
 /// fov_y : float
 ///     Vertical field of view, degrees.
-/// background : tuple of 3 floats
+/// background : tuple of 3 floats, optional
+///     Linear RGB in [0, 1]; default the core's (``PREVIEW_BACKGROUND``).
 /// floor : tuple of 6 floats or None
 ///     ``(height, center_x, center_z, radius, tile, shadow)``.
 /// cull_backfaces : bool
-/// lights : tuple of 3 floats
-///     ``(ambient, headlight, fill)`` intensities.
+/// lights : tuple of 3 floats, optional
+///     ``(ambient, headlight, fill)`` intensities; default the core's.
 ///
 /// Returns
 /// -------
 /// numpy.ndarray
 ///     ``[F, height, width, 3]`` uint8 (``F`` = 1 for ``[n, 3]`` vertices).
 #[pyfunction]
-#[pyo3(signature = (vertices, faces, colors, eyes, targets, width=640, height=480, fov_y=40.0, background=(0.93, 0.94, 0.96), floor=None, cull_backfaces=true, lights=(0.22, 0.62, 0.3)))]
+#[pyo3(signature = (vertices, faces, colors, eyes, targets, width=640, height=480, fov_y=40.0, background=None, floor=None, cull_backfaces=true, lights=None))]
 #[allow(clippy::too_many_arguments)]
 fn render<'py>(
     py: Python<'py>,
@@ -61,10 +62,10 @@ fn render<'py>(
     width: usize,
     height: usize,
     fov_y: f32,
-    background: (f32, f32, f32),
+    background: Option<(f32, f32, f32)>,
     floor: Option<[f32; 6]>,
     cull_backfaces: bool,
-    lights: (f32, f32, f32),
+    lights: Option<(f32, f32, f32)>,
 ) -> PyResult<Bound<'py, PyArray4<u8>>> {
     let (positions, lead) = as_points(&vertices, "vertices")?;
     let frames = match lead.len() {
@@ -90,13 +91,16 @@ fn render<'py>(
         return Err(PyValueError::new_err(format!("{} eyes but {} targets", eyes.len(), targets.len())));
     }
     let cameras: Vec<Camera> = eyes.iter().zip(targets).map(|(&e, &t)| Camera { fov_y_deg: fov_y, near: near_for(e, t), ..Camera::look_at(e, t) }).collect();
+    // Unset options take the core's defaults (one place for the preview's look).
+    let defaults = RenderOptions::default();
+    let lights = lights.map_or(defaults.lights, |(ambient, headlight, fill)| Lights { ambient, headlight, fill, ..defaults.lights });
     let options = RenderOptions {
         width,
         height,
-        background: Vec3::from(background),
+        background: background.map_or(defaults.background, Vec3::from),
         floor: floor.map(|[h, cx, cz, radius, tile, shadow]| Floor { height: h, center: [cx, cz], radius, tile, shadow, ..Floor::under(h, Vec3::ZERO, 1.0) }),
         cull_backfaces,
-        lights: Lights { ambient: lights.0, headlight: lights.1, fill: lights.2, ..Lights::default() },
+        lights,
     };
     // Sizes are checked here, before the output is allocated: a hostile width must not
     // allocate gigabytes.

@@ -111,6 +111,19 @@ impl Skeleton {
     }
 }
 
+/// Skinning transforms `[F·J]`: `world[f·J + j] · inverse_bind[j]`, the matrix that takes a
+/// point of the bind-pose mesh to where joint `j` carries it at frame `f` (the paper's `Eᵢ`).
+///
+/// * `world`: `[F·J]` frame-major posed world transforms; `inverse_bind`: `[J]`.
+///
+/// Panics only if `world` is not a whole number of `[J]` frames, which is a programming
+/// error, not bad input (callers validate shapes first).
+pub fn skinning_transforms(world: &[DMat4], inverse_bind: &[DMat4]) -> Vec<DMat4> {
+    let j = inverse_bind.len();
+    assert!(j > 0 && world.len().is_multiple_of(j), "{} world transforms for {j} joints", world.len());
+    world.chunks_exact(j).flat_map(|w| w.iter().zip(inverse_bind).map(|(w, ib)| *w * *ib)).collect()
+}
+
 /// Forward kinematics over any number of frames.
 ///
 /// * `parents`: `[J]`, topologically ordered (checked by [`Skeleton::validate`]).

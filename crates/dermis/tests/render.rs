@@ -292,7 +292,7 @@ fn bad_input_is_named() {
     let err = |r: dermis::Result<Vec<u8>>| r.unwrap_err().to_string();
     assert!(err(render_image(&p, &[[0, 1, 3]], &c, &camera, &options)).contains("faces[0, 2]"));
     let nan = [Vec3::ZERO, Vec3::new(f32::NAN, 0.0, 0.0), Vec3::Y];
-    assert!(err(render_image(&nan, &[[0, 1, 2]], &c, &camera, &options)).contains("vertices[1]"));
+    assert!(err(render_image(&nan, &[[0, 1, 2]], &c, &camera, &options)).contains("positions[1]"));
     assert!(err(render_image(&p, &[[0, 1, 2]], &c[..2], &camera, &options)).contains("colours"));
     let bad_color = [Vec3::ONE, Vec3::splat(f32::INFINITY), Vec3::ONE];
     assert!(err(render_image(&p, &[[0, 1, 2]], &bad_color, &camera, &options)).contains("colors[1]"));

@@ -37,6 +37,8 @@
 
 pub mod colormap;
 mod framing;
+#[cfg(test)]
+mod golden_tmp;
 mod raster;
 
 use glam::{Mat4, Vec3};
@@ -247,21 +249,6 @@ impl RenderOptions {
     }
 }
 
-/// Checks a mesh (`positions [n]`, `faces [m]`) once, so the hot loops need not.
-fn validate_mesh(positions: &[Vec3], faces: &[[u32; 3]], context: &str) -> Result<()> {
-    if let Some(i) = positions.iter().position(|p| !p.is_finite()) {
-        return Err(Error::invalid(format!("{context}.vertices[{i}]"), format!("{} is not finite", positions[i])));
-    }
-    let n = positions.len();
-    for (f, face) in faces.iter().enumerate() {
-        for (c, &v) in face.iter().enumerate() {
-            if v as usize >= n {
-                return Err(Error::invalid(format!("{context}.faces[{f}, {c}]"), format!("vertex {v} is out of range for {n} vertices")));
-            }
-        }
-    }
-    Ok(())
-}
 
 fn validate_colors(colors: &[Vec3], context: &str) -> Result<()> {
     if let Some(i) = colors.iter().position(|c| !c.is_finite()) {
@@ -299,7 +286,8 @@ pub fn render_frames(
     }
     let n = positions.len() / frames;
     for f in 0..frames {
-        validate_mesh(&positions[f * n..(f + 1) * n], faces, &format!("render frame {f}"))?;
+        // Every frame is one mesh: the mesh layer's one validation (degenerate faces draw nothing).
+        crate::mesh::validate(&positions[f * n..(f + 1) * n], faces, crate::mesh::DegenerateFaces::Allow, &format!("render frame {f}"))?;
     }
     if colors.len() != n && colors.len() != frames * n {
         return Err(Error::invalid("render colors", format!("{} colours for {n} vertices and {frames} frames: need {n} or {}", colors.len(), frames * n)));

@@ -7,7 +7,7 @@ use glam::{DMat3, DMat4, DQuat, DVec3};
 use super::contact::FootPoints;
 use super::{rotation, translation, Alignment, MappedBone, RestPoses};
 use crate::character::Character;
-use crate::skeleton::{forward_kinematics, Skeleton};
+use crate::skeleton::{forward_kinematics, skinning_transforms, Skeleton};
 
 /// Everything the per-frame transfer reads, fixed for the clip.
 pub(super) struct Transfer<'a> {
@@ -157,11 +157,6 @@ pub(super) fn place_on_floor(local: &mut [DMat4], world: &mut [DMat4], character
     Placed { ground_offset, floor_lift, skinning }
 }
 
-/// Step 7, `K[f, j] = W[f, j] · inverse_bind[j]` `[F·J]` in f64, as the retarget returns them
-/// (the product [`crate::skinning::skinning_transforms`] computes before narrowing to f32).
-fn skinning_transforms(world: &[DMat4], inverse_bind: &[DMat4]) -> Vec<DMat4> {
-    world.chunks_exact(inverse_bind.len()).flat_map(|w| w.iter().zip(inverse_bind).map(|(w, ib)| *w * *ib)).collect()
-}
 /// The ground offset `c` of step 6 from the character posed without it (`world` `[F·J]`,
 /// `rest_up` the rest heights `[J]`): with floor bones, minus the lowest any of their joints
 /// gets below its own rest height over the clip; without, the lowest rest height of a mapped

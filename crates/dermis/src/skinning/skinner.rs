@@ -518,5 +518,5 @@ pub fn skinning_transforms(world: &[DMat4], inverse_bind: &[DMat4]) -> Result<Ve
     if j == 0 || !world.len().is_multiple_of(j) {
         return Err(Error::invalid("world", format!("{} world transforms do not form frames of {j} joints", world.len())));
     }
-    Ok(world.iter().enumerate().map(|(i, w)| (*w * inverse_bind[i % j]).as_mat4()).collect())
+    Ok(crate::skeleton::skinning_transforms(world, inverse_bind).iter().map(|m| m.as_mat4()).collect())
 }
