@@ -137,17 +137,20 @@ def skinning_entry(character, job, step: int = 1) -> dict:
     return metrics
 
 
-def motion_entry(character, jobs: dict[str, Any], fps: float, step: int = 1) -> dict:
+def motion_entry(character, jobs: dict[str, Any], fps: float, step: int = 1, span: tuple[int, int] | None = None) -> dict:
     """A motion's part of the report from its jobs, one per skinning method (same map, weights
-    and frames), measured every ``step``-th skinned frame."""
+    and frames), measured every ``step``-th skinned frame. ``span``: the ``(start, stop)`` the
+    jobs were asked for (default: their first frame to one past their last)."""
     first = next(iter(jobs.values()))
     frames = first.frames[::step]
-    step = int(frames[1] - frames[0]) if len(frames) > 1 else 1
+    # The step between measured frames of the clip: the job's own step times ``step``.
+    clip_step = int(frames[1] - frames[0]) if len(frames) > 1 else step * max(1, int(round(first.retargeted.motion.fps / first.fps)))
+    start, stop = span if span is not None else (int(frames[0]), int(first.frames[-1]) + 1)
     return {
         "rig_seconds": first.timings.get("retarget", 0.0),
         "map_source": first.retargeted.map_source,
         "mapping": first.retargeted.mapping,
-        "frames": [int(frames[0]), int(frames[-1]) + 1, step],
+        "frames": [start, stop, clip_step],
         "fps": float(fps),
         "skinning": {method: skinning_entry(character, job, step) for method, job in jobs.items()},
     }
@@ -236,7 +239,7 @@ def evaluate(
                     start=sel.start, stop=sel.stop, step=max(1, frame_step),
                     centres=centres if method == "cor" else None,
                 )
-            motion_entries[mo.label] = motion_entry(character, jobs, mo.motion.fps)
+            motion_entries[mo.label] = motion_entry(character, jobs, mo.motion.fps, span=(sel.start, sel.stop))
         entries[ch.label] = character_entry(character, weights, default, motion_entries, centres_seconds)
     report, _ = write_report(entries, out_dir, html_name)
     return report

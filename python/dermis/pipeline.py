@@ -131,8 +131,9 @@ def group_files(files: Sequence[str | os.PathLike]) -> list[list[Path]]:
         if kinds[i] in ("asf", "amc"):
             partner = "amc" if kinds[i] == "asf" else "asf"
             if i + 1 >= len(paths) or kinds[i + 1] != partner:
-                raise ValueError(f"{paths[i]}: an Acclaim {kinds[i].upper()} file must be followed by its {partner.upper()} "
-                                 "(SKELETON.asf MOTION.amc)")
+                what = "an .asf skeleton must be followed by its .amc motion" if kinds[i] == "asf" else \
+                    "an .amc motion must follow its .asf skeleton"
+                raise ValueError(f"{paths[i]}: {what} (SKELETON.asf MOTION.amc)")
             groups.append(paths[i:i + 2])
             i += 2
         else:
@@ -250,7 +251,7 @@ def animate(
             report = Path(report)
             weights_seconds = job.timings.get("weights", 0.0)
             w = {method: ev.weights_entry(character, job.weights, method, weights_seconds, max_influences)}
-            m = {"motion": ev.motion_entry(character, {skinning: job}, motion.fps)}
+            m = {"motion": ev.motion_entry(character, {skinning: job}, motion.fps, span=(sel.start, sel.stop))}
             entry = ev.character_entry(character, w, method, m, job.timings.get("centres", 0.0))
             _, written = ev.write_report({character.name: entry}, report.parent, report.name)
             result.outputs["report"] = report

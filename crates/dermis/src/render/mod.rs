@@ -36,6 +36,7 @@
 //! top row first: byte `3 * (y * width + x) + c`.
 
 pub mod colormap;
+mod floor;
 mod framing;
 #[cfg(test)]
 mod golden_tmp;
@@ -309,7 +310,7 @@ pub fn render_frames(
     // runs. Each image depends only on its own frame's input, so the split does not change any
     // byte.
     if cameras.len() == 1 {
-        raster::prepare_floor(&cameras[0], options);
+        floor::prepare_floor(&cameras[0], options);
     }
     let runs = 2 * rayon::current_num_threads();
     let per_run = frames.div_ceil(runs).max(1);
