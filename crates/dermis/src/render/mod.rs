@@ -38,8 +38,6 @@
 pub mod colormap;
 mod floor;
 mod framing;
-#[cfg(test)]
-mod golden_tmp;
 mod raster;
 
 use glam::{Mat4, Vec3};

@@ -209,7 +209,16 @@ pub(super) fn render_validated(
 
 /// Vertex normals (area-weighted face normals), Lambert shading, view transform and outcodes.
 fn shade_vertices(positions: &[Vec3], faces: &[[u32; 3]], colors: &[Vec3], camera: &Camera, options: &RenderOptions, s: &mut Scratch) {
-    crate::mesh::vertex_normals_into(positions, faces, &mut s.normals);
+    // Not mesh::vertex_normals_into: its f64 sums move a few pixels by ±1, it gives +Y where faces cancel, and it allocates.
+    s.normals.clear();
+    s.normals.resize(positions.len(), Vec3::ZERO);
+    for f in faces {
+        let [a, b, c] = f.map(|i| positions[i as usize]);
+        let n = (b - a).cross(c - a);
+        for &i in f {
+            s.normals[i as usize] += n;
+        }
+    }
     let view = view_matrix(camera);
     let lights = &options.lights;
     let fill_dir = lights.fill_dir.normalize_or_zero();
