@@ -13,7 +13,7 @@ use std::borrow::Cow;
 
 use glam::{DMat4, Vec3};
 use numpy::ndarray::{Array2, Array3, Array4, ArrayView3};
-use numpy::{AllowTypeChange, IntoPyArray, PyArray2, PyArrayLike2, PyArrayLike3, PyArrayLikeDyn, PyUntypedArrayMethods};
+use numpy::{AllowTypeChange, IntoPyArray, PyArray2, PyArrayLike2, PyArrayLike3, PyArrayLikeDyn, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
 pub use crate::errors::{invalid, to_py_err, value_error};
@@ -58,6 +58,17 @@ impl<'py> Points<'py> {
     pub fn to_vec3(&self) -> Vec<Vec3> {
         self.as_slice().iter().map(|p| Vec3::from_array(*p)).collect()
     }
+}
+
+/// A C-contiguous `[..., 3]` float32 array as points, borrowed, with its leading shape (the
+/// renderer reads `[F, n, 3]` clips in place).
+pub fn points_nd<'a>(array: &'a PyReadonlyArrayDyn<'_, f32>, what: &str) -> PyResult<(&'a [Vec3], Vec<usize>)> {
+    let shape = array.shape().to_vec();
+    if shape.last() != Some(&3) {
+        return Err(invalid(what, format!("expected shape [..., 3], got {shape:?}")));
+    }
+    let flat = array.as_slice().map_err(|_| invalid(what, "the array must be C-contiguous float32 (dermis.preview converts)"))?;
+    Ok((bytemuck::cast_slice(flat), shape[..shape.len() - 1].to_vec()))
 }
 
 /// `[n, 3]` points from any array-like, as glam vectors.

@@ -5,22 +5,12 @@
 
 use dermis::render::{self as core, Camera, ClipBounds, Colormap, Floor, Framing, Lights, RenderOptions};
 use glam::Vec3;
-use numpy::ndarray::{Array2, Array4};
+use numpy::ndarray::Array4;
 use numpy::{IntoPyArray, PyArray2, PyArray4, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArrayDyn, PyUntypedArrayMethods};
-use pyo3::exceptions::PyValueError;
+
 use pyo3::prelude::*;
 
-use crate::convert::to_py_err;
-
-/// A C-contiguous `[..., 3]` float32 array as points, with its leading shape.
-fn as_points<'a>(array: &'a PyReadonlyArrayDyn<'_, f32>, what: &str) -> PyResult<(&'a [Vec3], Vec<usize>)> {
-    let shape = array.shape().to_vec();
-    if shape.last() != Some(&3) {
-        return Err(PyValueError::new_err(format!("{what}: expected shape [..., 3], got {shape:?}")));
-    }
-    let flat = array.as_slice().map_err(|_| PyValueError::new_err(format!("{what}: array must be C-contiguous")))?;
-    Ok((bytemuck::cast_slice(flat), shape[..shape.len() - 1].to_vec()))
-}
+use crate::convert::{points_array, points_nd as as_points, to_py_err, value_error};
 
 /// Render frames of a mesh, RGB8.
 ///
@@ -71,24 +61,24 @@ fn render<'py>(
     let frames = match lead.len() {
         1 => 1,
         2 => lead[0],
-        _ => return Err(PyValueError::new_err(format!("vertices: expected [F, n, 3] or [n, 3], got {:?}", vertices.shape()))),
+        _ => return Err(value_error(format!("vertices: expected [F, n, 3] or [n, 3], got {:?}", vertices.shape()))),
     };
     let (colors, color_lead) = as_points(&colors, "colors")?;
     if color_lead.len() > 2 {
-        return Err(PyValueError::new_err("colors: expected [n, 3] or [F, n, 3]"));
+        return Err(value_error("colors: expected [n, 3] or [F, n, 3]"));
     }
     if faces.shape()[1] != 3 {
-        return Err(PyValueError::new_err(format!("faces: expected shape [m, 3], got {:?}", faces.shape())));
+        return Err(value_error(format!("faces: expected shape [m, 3], got {:?}", faces.shape())));
     }
-    let face_flat = faces.as_slice().map_err(|_| PyValueError::new_err("faces: array must be C-contiguous"))?;
+    let face_flat = faces.as_slice().map_err(|_| value_error("faces: array must be C-contiguous"))?;
     if let Some(i) = face_flat.iter().position(|&v| v < 0) {
-        return Err(PyValueError::new_err(format!("faces[{}, {}] = {} is negative", i / 3, i % 3, face_flat[i])));
+        return Err(value_error(format!("faces[{}, {}] = {} is negative", i / 3, i % 3, face_flat[i])));
     }
     let faces: &[[u32; 3]] = bytemuck::cast_slice(face_flat);
     let (eyes, _) = as_points(&eyes, "eyes")?;
     let (targets, _) = as_points(&targets, "targets")?;
     if eyes.len() != targets.len() {
-        return Err(PyValueError::new_err(format!("{} eyes but {} targets", eyes.len(), targets.len())));
+        return Err(value_error(format!("{} eyes but {} targets", eyes.len(), targets.len())));
     }
     let cameras: Vec<Camera> = eyes.iter().zip(targets).map(|(&e, &t)| Camera { fov_y_deg: fov_y, near: near_for(e, t), ..Camera::look_at(e, t) }).collect();
     // Unset options take the core's defaults (one place for the preview's look).
@@ -105,9 +95,9 @@ fn render<'py>(
     // Sizes are checked here, before the output is allocated: a hostile width must not
     // allocate gigabytes.
     if width == 0 || height == 0 || width > core::MAX_SIDE || height > core::MAX_SIDE {
-        return Err(PyValueError::new_err(format!("width and height must be in 1..={}, got {width}×{height}", core::MAX_SIDE)));
+        return Err(value_error(format!("width and height must be in 1..={}, got {width}×{height}", core::MAX_SIDE)));
     }
-    let total = frames.checked_mul(options.frame_bytes()).filter(|&b| b <= 1 << 32).ok_or_else(|| PyValueError::new_err(format!("{frames} frames of {width}×{height} exceed 4 GiB: render the clip in parts")))?;
+    let total = frames.checked_mul(options.frame_bytes()).filter(|&b| b <= 1 << 32).ok_or_else(|| value_error(format!("{frames} frames of {width}×{height} exceed 4 GiB: render the clip in parts")))?;
     let mut out = vec![0u8; total];
     py.allow_threads(|| core::render_frames(positions, frames, faces, colors, &cameras, &options, &mut out)).map_err(to_py_err)?;
     Ok(Array4::from_shape_vec((frames, height, width, 3), out).expect("length checked").into_pyarray(py))
@@ -119,17 +109,12 @@ fn clip_bounds_of(vertices: &PyReadonlyArrayDyn<'_, f32>) -> PyResult<ClipBounds
     let frames = match lead.len() {
         1 => 1,
         2 => lead[0],
-        _ => return Err(PyValueError::new_err(format!("vertices: expected [F, n, 3] or [n, 3], got {:?}", vertices.shape()))),
+        _ => return Err(value_error(format!("vertices: expected [F, n, 3] or [n, 3], got {:?}", vertices.shape()))),
     };
     ClipBounds::of(positions, frames).map_err(to_py_err)
 }
 
 /// Points as a ``[k, 3]`` float32 array.
-fn points_array<'py>(py: Python<'py>, points: impl Iterator<Item = Vec3>) -> Bound<'py, PyArray2<f32>> {
-    let points: Vec<Vec3> = points.collect();
-    points_to_array(&points).into_pyarray(py)
-}
-
 /// Per-frame bounding boxes of a clip.
 ///
 /// Parameters
@@ -144,7 +129,7 @@ fn points_array<'py>(py: Python<'py>, points: impl Iterator<Item = Vec3>) -> Bou
 #[pyfunction]
 fn clip_bounds<'py>(py: Python<'py>, vertices: PyReadonlyArrayDyn<'py, f32>) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<f32>>)> {
     let b = clip_bounds_of(&vertices)?;
-    Ok((points_array(py, b.lo.iter().copied()), points_array(py, b.hi.iter().copied())))
+    Ok((points_array(py, &b.lo), points_array(py, &b.hi)))
 }
 
 /// The preview camera and floor for a whole clip (``dermis::render::ClipBounds``).
@@ -193,7 +178,7 @@ fn frame_clip<'py>(
     let (eyes, targets) = match framing {
         Some(framing) => {
             let cameras = bounds.cameras(framing, azimuth, elevation, fov, aspect);
-            (Some(points_array(py, cameras.iter().map(|c| c.eye))), Some(points_array(py, cameras.iter().map(|c| c.target))))
+            (Some(points_array(py, &cameras.iter().map(|c| c.eye).collect::<Vec<_>>())), Some(points_array(py, &cameras.iter().map(|c| c.target).collect::<Vec<_>>())))
         }
         None => (None, None),
     };
@@ -237,7 +222,7 @@ fn colormap<'py>(py: Python<'py>, values: PyReadonlyArray1<'py, f32>, name: &str
     };
     let data: Vec<f32> = values.iter().copied().collect();
     let colors = core::scalars_to_colors(&data, map, range).map_err(to_py_err)?;
-    Ok(points_to_array(&colors).into_pyarray(py))
+    Ok(points_array(py, &colors))
 }
 
 /// Distinct colours for labels (e.g. the dominant joint of each vertex).
@@ -255,15 +240,10 @@ fn colormap<'py>(py: Python<'py>, values: PyReadonlyArray1<'py, f32>, name: &str
 fn categorical_colors<'py>(py: Python<'py>, labels: PyReadonlyArray1<'py, i32>) -> PyResult<Bound<'py, PyArray2<f32>>> {
     let labels = labels.as_array();
     if let Some(i) = labels.iter().position(|&l| l < 0) {
-        return Err(PyValueError::new_err(format!("labels[{i}] = {} is negative", labels[i])));
+        return Err(value_error(format!("labels[{i}] = {} is negative", labels[i])));
     }
     let labels: Vec<u32> = labels.iter().map(|&l| l as u32).collect();
-    Ok(points_to_array(&core::labels_to_colors(&labels)).into_pyarray(py))
-}
-
-fn points_to_array(points: &[Vec3]) -> Array2<f32> {
-    let flat: Vec<f32> = points.iter().flat_map(|p| p.to_array()).collect();
-    Array2::from_shape_vec((points.len(), 3), flat).expect("3 values per point")
+    Ok(points_array(py, &core::labels_to_colors(&labels)))
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

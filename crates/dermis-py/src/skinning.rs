@@ -11,10 +11,10 @@ use dermis::skinning::{CompactWeights, Method, Precision, Scratch, SkinWeights, 
 use glam::Mat4;
 use numpy::ndarray::{Array2, Array3};
 use numpy::{AllowTypeChange, IntoPyArray, PyArray2, PyArrayDyn, PyArrayLike2, PyArrayMethods, PyArrayLikeDyn, PyUntypedArrayMethods};
-use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 
-use crate::convert::{faces_from, palette_frames, points, to_py_err};
+use crate::convert::{faces_from, palette_frames, points, to_py_err, value_error};
 use crate::skeleton::PyWeights;
 
 /// Skin weights quantised to u8 or u16 (indices and weights), moving fewer bytes per vertex.
@@ -38,7 +38,7 @@ impl PyCompactWeights {
         let p = match precision {
             "u8" => Precision::U8,
             "u16" => Precision::U16,
-            other => return Err(PyValueError::new_err(format!("precision: '{other}' is not one of 'u8', 'u16'"))),
+            other => return Err(value_error(format!("precision: '{other}' is not one of 'u8', 'u16'"))),
         };
         Ok(PyCompactWeights { inner: CompactWeights::quantize(&weights.inner, p).map_err(to_py_err)? })
     }
@@ -77,14 +77,14 @@ impl PyCompactWeights {
 fn pool(threads: Option<usize>) -> PyResult<Option<Arc<rayon::ThreadPool>>> {
     let Some(t) = threads else { return Ok(None) };
     if t == 0 {
-        return Err(PyValueError::new_err("threads: must be at least 1"));
+        return Err(value_error("threads: must be at least 1"));
     }
     static POOLS: OnceLock<Mutex<HashMap<usize, Arc<rayon::ThreadPool>>>> = OnceLock::new();
     let mut pools = POOLS.get_or_init(Default::default).lock().expect("pool cache poisoned");
     if let Some(p) = pools.get(&t) {
         return Ok(Some(p.clone()));
     }
-    let p = Arc::new(rayon::ThreadPoolBuilder::new().num_threads(t).build().map_err(|e| PyValueError::new_err(format!("threads: {e}")))?);
+    let p = Arc::new(rayon::ThreadPoolBuilder::new().num_threads(t).build().map_err(|e| value_error(format!("threads: {e}")))?);
     pools.insert(t, p.clone());
     Ok(Some(p))
 }
@@ -136,7 +136,7 @@ fn build_skinner<'a>(
     let method = Method::parse(method).map_err(to_py_err)?;
     match (method, centres) {
         (Method::Cor, Some(c)) => Skinner::with_centres(vertices, normals, weights, joints, c),
-        (_, Some(_)) => return Err(PyValueError::new_err("centres: only method='cor' uses centres of rotation")),
+        (_, Some(_)) => return Err(value_error("centres: only method='cor' uses centres of rotation")),
         (m, None) => Skinner::new(vertices, normals, weights, joints, m, faces),
     }
     .map_err(to_py_err)
@@ -235,7 +235,7 @@ fn output_buffer<'py>(py: Python<'py>, out: Option<Bound<'py, PyAny>>, shape: &[
         Some(o) => {
             let a = o.downcast_into::<PyArrayDyn<f32>>().map_err(|_| PyTypeError::new_err(format!("{what}: expected a float32 numpy array")))?;
             if a.shape() != shape || !a.is_c_contiguous() {
-                return Err(PyValueError::new_err(format!("{what}: expected a C-contiguous float32 array of shape {shape:?}, got {:?}", a.shape())));
+                return Err(value_error(format!("{what}: expected a C-contiguous float32 array of shape {shape:?}, got {:?}", a.shape())));
             }
             Ok(a)
         }
@@ -422,7 +422,7 @@ fn skin_frames<'py>(
     let w = owned_weights(skin_weights(weights)?);
     let (frames, mats, batched) = palette_frames(&transforms)?;
     if !batched {
-        return Err(PyValueError::new_err("transforms: skin_frames expects [F, J, 4, 4] (use skin for a single [J, 4, 4] frame)"));
+        return Err(value_error("transforms: skin_frames expects [F, J, 4, 4] (use skin for a single [J, 4, 4] frame)"));
     }
     let joints = mats.len().checked_div(frames).unwrap_or(1);
     let faces = faces_arg(faces, pos.len())?;
@@ -493,7 +493,7 @@ fn cor_centres<'py>(
 #[pyo3(signature = (mib = 128, threads = None, repeats = 5))]
 fn bandwidth_probe(py: Python<'_>, mib: usize, threads: Option<usize>, repeats: usize) -> PyResult<HashMap<&'static str, f64>> {
     if mib == 0 || mib > 4096 {
-        return Err(PyValueError::new_err(format!("mib: {mib} is outside 1..=4096")));
+        return Err(value_error(format!("mib: {mib} is outside 1..=4096")));
     }
     let pool = pool(threads)?;
     let b = py.allow_threads(|| in_pool(&pool, || dermis::support::probe::measure(mib * (1 << 20) / 4, repeats)));
