@@ -108,7 +108,7 @@ impl PyAnimated {
     #[getter]
     fn posed<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray3<f32>> {
         let f = self.inner.num_frames();
-        let n = if f == 0 { 0 } else { self.inner.posed.len() / f };
+        let n = self.inner.posed.len().checked_div(f).unwrap_or(0);
         let flat: Vec<f32> = self.inner.posed.iter().flatten().copied().collect();
         Array3::from_shape_vec((f, n, 3), flat).expect("F·n·3 values").into_pyarray(py)
     }

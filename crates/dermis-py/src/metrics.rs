@@ -127,7 +127,7 @@ fn deformation_metrics<'py>(
     let skel = &skeleton.inner;
     let nj = skel.len();
     let rest = Points::new(rest_vertices, "rest_vertices")?.to_vec3();
-    let faces = faces_from(&faces, rest.len())?;
+    let faces = faces_from(faces, rest.len())?;
     let n = rest.len();
     let shape = posed_vertices.shape().to_vec();
     let frames = match shape.as_slice() {
