@@ -67,12 +67,12 @@ class AnimateResult:
             f"{self.num_vertices} vertices, {self.num_joints} joints",
             "  " + ", ".join(f"{k} = {v}" for k, v in self.choices.items()),
             "",
-            f"  {'stage':<14}{'seconds':>10}{'peak MiB':>12}",
+            f"  {'stage':<16}{'seconds':>10}{'peak MiB':>12}",
         ]
         for s in self.stages:
-            lines.append(f"  {s.name:<14}{s.seconds:>10.3f}{s.peak_mb:>12.0f}")
+            lines.append(f"  {s.name:<16}{s.seconds:>10.3f}{s.peak_mb:>12.0f}")
         total = sum(s.seconds for s in self.stages)
-        lines.append(f"  {'total':<14}{total:>10.3f}{peak_memory_mb():>12.0f}")
+        lines.append(f"  {'total':<16}{total:>10.3f}{peak_memory_mb():>12.0f}")
         lines.append("")
         for label, path in self.outputs.items():
             lines.append(f"  {label:<10}{path}")
@@ -147,11 +147,12 @@ def default_weight_method(character) -> str:
     return "authored" if character.weights is not None else "heat"
 
 
-def _record_job(result: AnimateResult, job) -> None:
-    """The core's stage timings of ``job``, with the peak memory after it."""
+def _record_job(result: AnimateResult, job, label: str | None = None) -> None:
+    """The core's stage timings of ``job`` (named ``stage label`` when a label is given), with
+    the peak memory after it."""
     peak = peak_memory_mb()
     for name, seconds in job.timings.items():
-        result.stages.append(StageTiming(name, seconds, peak))
+        result.stages.append(StageTiming(f"{name} {label}" if label else name, seconds, peak))
 
 
 def animate(
@@ -297,8 +298,8 @@ def demo(out_dir: str | os.PathLike = "dermis-demo", *, progress: bool = True) -
     weights = jobs["lbs"].weights
     for m in methods[1:]:
         jobs[m] = dermis.animate(character, motion, weights=weights, skinning=m)
-    for job in jobs.values():
-        _record_job(result, job)
+    for m, job in jobs.items():
+        _record_job(result, job, m)
     rate = float(motion.fps)
     with result.stage("write"):
         # LBS plays as a skin in any glTF viewer; DQS is baked into a point cache beside its

@@ -58,7 +58,8 @@ pub fn joint_map_arg(mapping: Option<&Bound<'_, PyAny>>) -> PyResult<Option<Join
 /// centres : numpy.ndarray or None
 ///     ``[n, 3]`` float32 CoR centres of rotation (CoR only).
 /// timings : dict
-///     Seconds per stage that ran: ``retarget``, ``weights``, ``centres``, ``skinning``.
+///     Seconds per stage that ran, in order: ``retarget``, ``weights``, ``centres``,
+///     ``skinning``.
 /// motion : Motion
 ///     The retargeted motion at the skinned frames, at ``fps`` (what a glTF skeletal animation
 ///     of this result holds).
@@ -118,9 +119,14 @@ impl PyAnimated {
         self.inner.centres.as_deref().map(|c| points_array(py, c))
     }
 
+    /// Seconds per stage, in the order the stages ran.
     #[getter]
-    fn timings(&self) -> BTreeMap<&'static str, f64> {
-        self.inner.timings.iter().map(|t| (t.stage, t.seconds)).collect()
+    fn timings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let out = PyDict::new(py);
+        for t in &self.inner.timings {
+            out.set_item(t.stage, t.seconds)?;
+        }
+        Ok(out)
     }
 
     #[getter]
