@@ -3,7 +3,7 @@
 //! dtype is checked in one place and every error reads the same.
 //!
 //! - **Points** `[n, 3]`: float32 in (any real dtype is converted once); a C-contiguous
-//!   float32 array is read in place, without a copy ([`Points::as_slice`]). Out: float32.
+//!   float32 array is read in place, without a copy ([`points`]). Out: float32.
 //! - **Faces** `[m, 3]`: any integer dtype in, converted once to `u32` with every index
 //!   checked against the vertex count; out: int32.
 //! - **Matrix frames** `[F, J, 4, 4]` or `[J, 4, 4]`: float64, row-major `m[.., row, col]`
@@ -29,37 +29,6 @@ pub fn points<'a>(array: &'a PyArrayLike2<'_, f32, AllowTypeChange>, what: &str)
     })
 }
 
-/// `[n, 3]` points from any array-like, float32, read in place when the layout allows.
-pub struct Points<'py> {
-    array: PyArrayLike2<'py, f32, AllowTypeChange>,
-}
-
-impl<'py> Points<'py> {
-    /// Checks the shape `[n, 3]`; `what` names the argument in errors.
-    pub fn extract(obj: &Bound<'py, PyAny>, what: &str) -> PyResult<Self> {
-        let array: PyArrayLike2<'py, f32, AllowTypeChange> = obj.extract().map_err(|_| invalid(what, "expected an [n, 3] array of numbers"))?;
-        Self::new(array, what)
-    }
-
-    /// Wraps an already-extracted array, checking the shape.
-    pub fn new(array: PyArrayLike2<'py, f32, AllowTypeChange>, what: &str) -> PyResult<Self> {
-        if array.shape()[1] != 3 {
-            return Err(invalid(what, format!("expected shape [n, 3], got {:?}", array.shape())));
-        }
-        Ok(Points { array })
-    }
-
-    /// The points as `[[f32; 3]]`: borrowed when the array is C-contiguous, else copied once.
-    pub fn as_slice(&self) -> Cow<'_, [[f32; 3]]> {
-        points(&self.array, "points").expect("shape checked when built")
-    }
-
-    /// The points as glam vectors (a copy).
-    pub fn to_vec3(&self) -> Vec<Vec3> {
-        self.as_slice().iter().map(|p| Vec3::from_array(*p)).collect()
-    }
-}
-
 /// A C-contiguous `[..., 3]` float32 array as points, borrowed, with its leading shape (the
 /// renderer reads `[F, n, 3]` clips in place).
 pub fn points_nd<'a>(array: &'a PyReadonlyArrayDyn<'_, f32>, what: &str) -> PyResult<(&'a [Vec3], Vec<usize>)> {
@@ -73,7 +42,8 @@ pub fn points_nd<'a>(array: &'a PyReadonlyArrayDyn<'_, f32>, what: &str) -> PyRe
 
 /// `[n, 3]` points from any array-like, as glam vectors.
 pub fn points_from(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<Vec3>> {
-    Ok(Points::extract(obj, what)?.to_vec3())
+    let array: PyArrayLike2<'_, f32, AllowTypeChange> = obj.extract().map_err(|_| invalid(what, "expected an [n, 3] array of numbers"))?;
+    Ok(points(&array, what)?.iter().map(|p| Vec3::from_array(*p)).collect())
 }
 
 /// `[n, 3]` float32 array of points.

@@ -10,7 +10,7 @@ use numpy::{AllowTypeChange, IntoPyArray, PyArrayLike2, PyArrayLikeDyn, PyUntype
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString, PyTuple};
 
-use crate::convert::{faces_array, faces_from, matrix_frames, points_array, to_py_err, value_error, Points};
+use crate::convert::{faces_array, faces_from, matrix_frames, points, points_array, to_py_err, value_error};
 use crate::skeleton::{PySkeleton, PyWeights};
 
 /// Resolves a joint reference (name or index) to an index.
@@ -126,7 +126,7 @@ fn deformation_metrics<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let skel = &skeleton.inner;
     let nj = skel.len();
-    let rest = Points::new(rest_vertices, "rest_vertices")?.to_vec3();
+    let rest: Vec<Vec3> = points(&rest_vertices, "rest_vertices")?.iter().map(|p| Vec3::from_array(*p)).collect();
     let faces = faces_from(faces, rest.len())?;
     let n = rest.len();
     let shape = posed_vertices.shape().to_vec();

@@ -114,7 +114,6 @@ fn clip_bounds_of(vertices: &PyReadonlyArrayDyn<'_, f32>) -> PyResult<ClipBounds
     ClipBounds::of(positions, frames).map_err(to_py_err)
 }
 
-/// Points as a ``[k, 3]`` float32 array.
 /// Per-frame bounding boxes of a clip.
 ///
 /// Parameters
