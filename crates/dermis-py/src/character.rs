@@ -115,8 +115,8 @@ impl PyCharacter {
                 return Err(invalid("weights", format!("weights for {} vertices, the mesh has {}", w.inner.num_vertices(), positions.len())));
             }
         }
-        let mesh = character::Mesh { positions, normals, uvs, faces };
-        let inner = Character { name, mesh, skeleton: skeleton.inner.clone(), inverse_bind, weights: weights.map(|w| w.inner.clone()) };
+        let mesh = character::Mesh { positions, normals, uvs, colors: None, faces };
+        let inner = Character::new(name, mesh, skeleton.inner.clone(), inverse_bind, weights.map(|w| w.inner.clone()));
         Ok(PyCharacter { inner, animation: None })
     }
 
@@ -227,7 +227,7 @@ fn animation_arg(obj: &Bound<'_, PyAny>, fps: Option<f64>, c: &Character) -> PyR
                 c.skeleton.names.first().map_or("", String::as_str),
             )));
         }
-        return Ok(Motion { skeleton: c.skeleton.clone(), fps: m.fps, local: m.local.clone() });
+        return Ok(Motion { skeleton: c.skeleton.clone(), fps: m.fps, local: m.local.clone(), times: m.times.clone() });
     }
     let (local_obj, fps) = if let Ok(d) = obj.downcast::<PyDict>() {
         let local = d.get_item("local")?.ok_or_else(|| value_error("animation dict needs 'local' ([F, J, 4, 4])"))?;
@@ -248,7 +248,7 @@ fn animation_arg(obj: &Bound<'_, PyAny>, fps: Option<f64>, c: &Character) -> PyR
     let arr = local.as_array();
     let flat = arr.into_shape_with_order((shape[0] * nj, 4, 4)).map_err(|e| value_error(e.to_string()))?;
     let local = array_to_mat4s(flat, "animation")?;
-    Ok(Motion { skeleton: c.skeleton.clone(), fps, local })
+    Ok(Motion { skeleton: c.skeleton.clone(), fps, local, times: None })
 }
 
 /// Writes a character as binary glTF (GLB).

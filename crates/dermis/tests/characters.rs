@@ -146,7 +146,7 @@ fn makehuman_with_eight_influences_and_an_animation_round_trips() {
             local.push(c.skeleton.rest_local[j] * glam::DMat4::from_rotation_x(0.05 * f as f64));
         }
     }
-    let motion = dermis::motion::Motion { skeleton: c.skeleton.clone(), fps: 30.0, local };
+    let motion = dermis::motion::Motion { skeleton: c.skeleton.clone(), fps: 30.0, local, times: None };
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("mh.glb");
     dermis::character::write_glb(&path, &c, None, Some(&motion)).unwrap();

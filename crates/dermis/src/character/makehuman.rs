@@ -80,13 +80,7 @@ pub fn load_makehuman(obj: impl AsRef<Path>, mhskel: impl AsRef<Path>, mhw: impl
     let positions: Vec<Vec3> = body_positions.iter().map(|p| (*p * DECIMETRE).as_vec3()).collect();
     let normals = compute_normals(&positions, &faces);
     let name = obj.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "makehuman".into());
-    Ok(Character {
-        name,
-        mesh: Mesh { positions, normals, uvs: None, faces },
-        skeleton,
-        inverse_bind,
-        weights: Some(weights),
-    })
+    Ok(Character::new(name, Mesh { positions, normals, uvs: None, colors: None, faces }, skeleton, inverse_bind, Some(weights)))
 }
 
 /// The weights file a `.mhskel` names in its `weights_file` key (a file name relative to the

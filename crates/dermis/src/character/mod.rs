@@ -6,6 +6,7 @@
 //! | [`gltf`] | the glTF 2.0 reader ([`read_gltf`], [`Scene`], [`Animation`]) and GLB writer ([`write_glb`], [`write_glb_morph`]) |
 //! | [`obj`] | Wavefront OBJ meshes ([`read_obj`]) |
 //! | [`makehuman`] | MakeHuman rigs: `base.obj` + `*.mhskel` + `*.mhw` ([`load_makehuman`]) |
+//! | [`part`] | parts (one per mesh primitive), materials, textures and images |
 //! | [`export`] | OBJ, PLY and MDD writers |
 //! | [`procedural`] | the built-in procedural character and its CMU-named skeleton |
 //!
@@ -40,12 +41,46 @@ pub struct Character {
     pub inverse_bind: Vec<DMat4>,
     /// Authored (painted) weights, if the source carried them.
     pub weights: Option<Weights>,
+    /// The parts the mesh is made of, tiling its vertices and faces in order
+    /// ([`part::validate_parts`]); one part for a character built from a single mesh.
+    pub parts: Vec<Part>,
+    /// The materials, textures and images the parts show.
+    pub shading: Shading,
+    /// The file's own humanoid bone map (VRM), `(role, joint name)` with VRM role names
+    /// (`hips`, `leftUpperArm`, …) in file order; empty when the file has none.
+    pub humanoid: Vec<(String, String)>,
+}
+
+impl Character {
+    /// A character of one skinned part (static without joints), no materials and no humanoid
+    /// map: what a single mesh built in code is.
+    pub fn new(name: impl Into<String>, mesh: Mesh, skeleton: Skeleton, inverse_bind: Vec<DMat4>, weights: Option<Weights>) -> Character {
+        let name = name.into();
+        let mut part = Part::whole(&name, &mesh);
+        if skeleton.is_empty() {
+            part.kind = PartKind::Static;
+        }
+        Character { name, mesh, skeleton, inverse_bind, weights, parts: vec![part], shading: Shading::default(), humanoid: vec![] }
+    }
+
+    /// Checks the parts and shading against the mesh and skeleton (see
+    /// [`part::validate_parts`], [`Shading::validate`]).
+    pub fn validate_parts(&self) -> crate::Result<()> {
+        part::validate_parts(&self.parts, &self.mesh.faces, self.mesh.positions.len(), self.skeleton.len(), self.shading.materials.len())?;
+        self.shading.validate()
+    }
+
+    /// The vertex ranges of the static parts (those posing must leave in place).
+    pub fn static_vertices(&self) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
+        self.parts.iter().filter(|p| p.kind == PartKind::Static).map(|p| p.vertices.clone())
+    }
 }
 
 pub mod export;
 pub mod gltf;
 pub mod makehuman;
 pub mod obj;
+pub mod part;
 
 pub use export::{write_mdd, write_obj, write_ply};
 pub use gltf::write::{write_glb, write_glb_morph};
@@ -53,6 +88,7 @@ pub use gltf::write::{write_glb, write_glb_morph};
 pub use gltf::{read_gltf, Animation, Scene};
 pub use makehuman::load_makehuman;
 pub use obj::read_obj;
+pub use part::{AlphaMode, Image, Material, MorphTarget, Part, PartKind, Sampler, Shading, Texture, TextureSlot};
 
 /// Loads a character file of any format [`crate::io::load_character`] recognises, with the
 /// default [`CharacterOptions`](crate::io::CharacterOptions) (a MakeHuman rig beside an

@@ -102,7 +102,7 @@ pub fn procedural_character() -> Character {
     let skeleton = procedural_skeleton();
     let mesh = polygonise_body();
     let inverse_bind = skeleton.rest_world().iter().map(|m| m.inverse()).collect();
-    Character { name: "procedural".to_string(), mesh, skeleton, inverse_bind, weights: None }
+    Character::new("procedural", mesh, skeleton, inverse_bind, None)
 }
 
 /// A rounded cone (a capsule whose radius varies linearly from `ra` at `a` to `rb` at `b`) or
@@ -252,7 +252,7 @@ fn polygonise_body() -> Mesh {
             f.swap(1, 2);
         }
     }
-    Mesh { positions, normals, uvs: None, faces }
+    Mesh { positions, normals, uvs: None, colors: None, faces }
 }
 
 /// Cells per side of the blocks [`sample_field`] skips when they are far from the surface.

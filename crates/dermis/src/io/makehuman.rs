@@ -78,6 +78,7 @@ pub(super) fn load(obj: &Path, mhskel: &Path, options: &CharacterOptions) -> Res
         character,
         animations: vec![],
         format: CharacterFormat::MakeHuman,
+        warnings: vec![],
         files: vec![obj.to_path_buf(), mhskel.to_path_buf(), weights],
     })
 }

@@ -81,6 +81,8 @@ pub struct LoadedCharacter {
     pub animations: Vec<Animation>,
     /// The format the bytes showed.
     pub format: CharacterFormat,
+    /// What the reader noticed and worked around (see [`Scene::warnings`]).
+    pub warnings: Vec<String>,
     /// The files read: the one file, or a MakeHuman rig's mesh, skeleton and weights (in that
     /// order). External glTF buffers are not listed.
     pub files: Vec<PathBuf>,
@@ -89,7 +91,7 @@ pub struct LoadedCharacter {
 impl LoadedCharacter {
     /// The character and its animations, as [`read_gltf`] returns them.
     pub fn into_scene(self) -> Scene {
-        Scene { character: self.character, animations: self.animations }
+        Scene { character: self.character, animations: self.animations, warnings: self.warnings }
     }
 }
 
@@ -157,7 +159,7 @@ pub fn load_character(path: impl AsRef<Path>, options: &CharacterOptions) -> Res
             }
             let scene = read_gltf(path)?;
             let format = if content == Content::Glb { CharacterFormat::Glb } else { CharacterFormat::Gltf };
-            Ok(LoadedCharacter { character: scene.character, animations: scene.animations, format, files: vec![path.to_path_buf()] })
+            Ok(LoadedCharacter { character: scene.character, animations: scene.animations, format, warnings: scene.warnings, files: vec![path.to_path_buf()] })
         }
         Content::Json => makehuman::from_skeleton(path, options),
         Content::Obj => obj_or_rig(path, options),
@@ -183,8 +185,8 @@ fn obj_or_rig(path: &Path, options: &CharacterOptions) -> Result<LoadedCharacter
         None => {
             let obj = read_obj(path)?;
             let skeleton = Skeleton::new(vec![], vec![], vec![])?;
-            let character = Character { name: file_stem(path), mesh: obj.mesh, skeleton, inverse_bind: vec![], weights: None };
-            Ok(LoadedCharacter { character, animations: vec![], format: CharacterFormat::Obj, files: vec![path.to_path_buf()] })
+            let character = Character::new(file_stem(path), obj.mesh, skeleton, vec![], None);
+            Ok(LoadedCharacter { character, animations: vec![], format: CharacterFormat::Obj, warnings: vec![], files: vec![path.to_path_buf()] })
         }
     }
 }

@@ -18,7 +18,7 @@
 //! | bounding-box tree (f32 or f64) | [`AabbTree`], [`Aabb`], [`Real`] | `aabb_tree.rs` |
 //! | skin weights (data only) | [`Weights`], [`MAX_INFLUENCES`] | `skin_weights.rs` |
 
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3, Vec4};
 
 use crate::error::Result;
 
@@ -43,6 +43,8 @@ pub struct Mesh {
     pub normals: Vec<Vec3>,
     /// Texture coordinates `[n]`, where the source has them.
     pub uvs: Option<Vec<Vec2>>,
+    /// Linear RGBA vertex colours `[n]`, where the source has them (glTF `COLOR_0`).
+    pub colors: Option<Vec<Vec4>>,
     /// Triangles `[m]`, counter-clockwise seen from outside, indexing `positions`.
     pub faces: Vec<[u32; 3]>,
 }

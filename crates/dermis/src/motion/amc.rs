@@ -228,7 +228,7 @@ pub fn parse_amc(data: &[u8], file: &str, asf: Asf, options: &AcclaimOptions) ->
             local.push(joint_transform(j, &kin, &values, angle, scale, asf.root.position));
         }
     }
-    let motion = Motion { skeleton, fps: options.fps, local };
+    let motion = Motion { skeleton, fps: options.fps, local, times: None };
     Ok(Acclaim { motion, asf, unit_scale: scale, frame_numbers, warnings })
 }
 

@@ -400,7 +400,7 @@ pub fn parse_bvh(data: &[u8], file: &str) -> Result<Bvh> {
         }
         warnings.push(format!("{file}:{line}: data after the {frames} declared frames ignored (starting with '{}')", show(tok)));
     }
-    let motion = Motion { skeleton, fps: 1.0 / frame_time, local };
+    let motion = Motion { skeleton, fps: 1.0 / frame_time, local, times: None };
     Ok(Bvh { motion, layout, frame_time, warnings })
 }
 

@@ -43,6 +43,10 @@ pub struct Motion {
     pub fps: f64,
     /// Local transforms `[F·J]`, frame-major: `local[f * J + j]`.
     pub local: Vec<DMat4>,
+    /// Frame times `[F]` in seconds, strictly increasing, for a motion keyed unevenly (a glTF
+    /// or FBX clip keeps its own key times); `None`: frame `f` is at `f / fps`. `fps` is then
+    /// the clip's typical key rate.
+    pub times: Option<Vec<f64>>,
 }
 
 impl Motion {
@@ -60,7 +64,7 @@ impl Motion {
         if let Some(i) = local.iter().position(|m| !m.is_finite()) {
             return Err(Error::invalid(format!("motion.local[frame {}, joint {}]", i / j, i % j), "transform is not finite"));
         }
-        Ok(Motion { skeleton, fps, local })
+        Ok(Motion { skeleton, fps, local, times: None })
     }
 
     /// Number of frames `F`.
@@ -90,9 +94,38 @@ impl Motion {
         self.world_transforms().iter().map(|m| m.w_axis.truncate()).collect()
     }
 
-    /// Duration in seconds (`F / fps`).
+    /// Sets the frame times (see [`Motion::times`]), checking them: one per frame, finite,
+    /// strictly increasing.
+    pub fn with_times(mut self, times: Vec<f64>) -> Result<Self> {
+        if times.len() != self.num_frames() {
+            return Err(Error::invalid("motion.times", format!("{} times for {} frames", times.len(), self.num_frames())));
+        }
+        if let Some(i) = times.iter().position(|t| !t.is_finite()) {
+            return Err(Error::invalid(format!("motion.times[{i}]"), "is not finite"));
+        }
+        if let Some(i) = times.windows(2).position(|w| !(w[1] > w[0])) {
+            return Err(Error::invalid(format!("motion.times[{}]", i + 1), format!("{} does not follow {}", times[i + 1], times[i])));
+        }
+        self.times = Some(times);
+        Ok(self)
+    }
+
+    /// The time of frame `f` in seconds: `times[f]`, or `f / fps`.
+    pub fn time(&self, f: usize) -> f64 {
+        match &self.times {
+            Some(t) => t[f],
+            None => f as f64 / self.fps,
+        }
+    }
+
+    /// Duration in seconds: the last frame's time for a keyed motion (a glTF clip lasts until
+    /// its last key), `F / fps` for an evenly sampled one (BVH's convention: each frame holds
+    /// for `1 / fps`).
     pub fn duration(&self) -> f64 {
-        self.num_frames() as f64 / self.fps
+        match &self.times {
+            Some(t) => t.last().copied().unwrap_or(0.0),
+            None => self.num_frames() as f64 / self.fps,
+        }
     }
 }
 

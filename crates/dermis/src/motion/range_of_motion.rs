@@ -197,7 +197,7 @@ pub fn range_of_motion(skeleton: &Skeleton) -> Result<RangeOfMotion> {
         segments.push(RomSegment { name: recipe.name, joints: recipe.joints.iter().map(|j| j.0).collect(), start, end, holds });
     }
     push_rest(&mut local, HOLD);
-    Ok(RangeOfMotion { motion: Motion { skeleton: skeleton.clone(), fps: ROM_FPS, local }, segments })
+    Ok(RangeOfMotion { motion: Motion { skeleton: skeleton.clone(), fps: ROM_FPS, local, times: None }, segments })
 }
 
 #[cfg(test)]

@@ -361,7 +361,7 @@ pub fn retarget_with_options(motion: &Motion, character: &Character, map: &Joint
         check.iter().zip(&world).all(|(a, b)| a.abs_diff_eq(*b, 1e-9 * (1.0 + rest.target_size)))
     });
     let Alignment { axes, bones, scale, .. } = aligned;
-    let motion = Motion { skeleton: target.clone(), fps: motion.fps, local };
+    let motion = Motion { skeleton: target.clone(), fps: motion.fps, local, times: motion.times.clone() };
     let (ground_offset, floor_lift, skinning) = (placed.ground_offset, placed.floor_lift, placed.skinning);
     Ok(Retargeted { motion, world, skinning, mapping, bones, axes, scale, ground_offset, hips, floor_lift, reference })
 }

@@ -66,7 +66,7 @@ fn turned_and_scaled(motion: &Motion, q: DQuat, k: f64) -> Motion {
             }
         })
         .collect();
-    Motion { skeleton, fps: motion.fps, local }
+    Motion { skeleton, fps: motion.fps, local, times: None }
 }
 
 #[test]

@@ -116,7 +116,7 @@ pub fn two_bone_cylinder(spec: &CylinderSpec) -> Result<Cylinder> {
         vec![None, Some(0), Some(1)],
         vec![DMat4::IDENTITY, DMat4::from_translation(half), DMat4::from_translation(half)],
     )?;
-    Ok(Cylinder { mesh: Mesh { positions, normals, uvs: None, faces }, weights, skeleton })
+    Ok(Cylinder { mesh: Mesh { positions, normals, uvs: None, colors: None, faces }, weights, skeleton })
 }
 
 /// A closed UV sphere of `radius` about `centre`: `stacks − 1` rings of `sectors` vertices plus

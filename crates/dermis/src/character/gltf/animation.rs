@@ -157,5 +157,5 @@ pub(super) fn sample_animation(
             local.push(m);
         }
     }
-    Ok(Some(Motion { skeleton: skeleton.clone(), fps, local }))
+    Ok(Some(Motion { skeleton: skeleton.clone(), fps, local, times: None }))
 }

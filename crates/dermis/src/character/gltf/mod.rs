@@ -82,6 +82,9 @@ pub struct Scene {
     pub character: Character,
     /// Every animation in the file, in file order (empty for formats without animation).
     pub animations: Vec<Animation>,
+    /// What the reader noticed and worked around (node TRS that disagree with the bind pose,
+    /// skins bound in different poses, attributes it does not keep).
+    pub warnings: Vec<String>,
 }
 
 /// The most frames one animation may expand to (keeps hostile key times from allocating).
@@ -119,7 +122,7 @@ pub fn read_gltf_bytes(bytes: &[u8], folder: Option<&Path>, file: &str, name: &s
         Some(skin) => skinned_mesh(&ctx, skin, &joint_nodes, &rest_world)?,
         None => (static_mesh(&ctx, &rest_world)?, None, vec![]),
     };
-    let character = Character { name: name.to_string(), mesh, skeleton, inverse_bind, weights };
+    let character = Character::new(name, mesh, skeleton, inverse_bind, weights);
 
     let mut animations = Vec::new();
     if !joint_nodes.is_empty() {
@@ -131,7 +134,7 @@ pub fn read_gltf_bytes(bytes: &[u8], folder: Option<&Path>, file: &str, name: &s
             }
         }
     }
-    Ok(Scene { character, animations })
+    Ok(Scene { character, animations, warnings: vec![] })
 }
 
 /// The `gltf` crate's schema validation (required fields, index ranges, POSITION min/max).
