@@ -299,7 +299,7 @@ fn save_gltf_morph(py: Python<'_>, path: std::path::PathBuf, character: &PyChara
     if n != character.inner.mesh.positions.len() {
         return Err(value_error(format!("frames have {n} vertices, the character {}", character.inner.mesh.positions.len())));
     }
-    py.allow_threads(|| character::write_glb_morph(&path, &character.inner.mesh, &pts, fps)).map_err(to_py_err)
+    py.allow_threads(|| character::write_glb_morph(&path, &character.inner, &pts, fps)).map_err(to_py_err)
 }
 
 /// Writes an MDD point cache (Blender imports it).

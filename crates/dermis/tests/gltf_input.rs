@@ -92,7 +92,7 @@ fn with_data_uri(mut root: Value, bin: &[u8]) -> Vec<u8> {
 }
 
 fn read(bytes: &[u8]) -> dermis::Result<dermis::character::Scene> {
-    read_gltf_bytes(bytes, None, "t.gltf", "t")
+    read_gltf_bytes(bytes, None, "t.gltf", "t", &Default::default())
 }
 
 fn err_of(bytes: &[u8]) -> String {

@@ -62,9 +62,8 @@ fn cesium_man_loads_with_its_animation() {
     assert_eq!(c.animations.len(), 1);
 }
 
-/// Every glTF file of the corpus: those the reader takes today load; the one it refuses
-/// (`Med_General.glb`, no mesh) is refused with the reader's message (a later issue widens
-/// the reader). The FBX is refused.
+/// Every glTF file of the corpus loads, the animation library without a mesh
+/// (`Med_General.glb`) included (tests/corpus.rs checks what each holds). The FBX is refused.
 #[test]
 fn corpus_characters_load_or_are_refused_clearly() {
     let dir = common::data_dir().join("characters/corpus");
@@ -76,26 +75,11 @@ fn corpus_characters_load_or_are_refused_clearly() {
         .collect();
     files.sort();
     assert_eq!(files.len(), 10, "{files:?}");
-    let mut refused = Vec::new();
     for path in &files {
-        match character(path) {
-            Ok(c) => {
-                let expected = if path.extension().unwrap() == "glb" { CharacterFormat::Glb } else { CharacterFormat::Gltf };
-                assert_eq!(c.format, expected);
-                println!("loads   {}: {} joints, {} vertices, {} animations", path.display(), c.character.skeleton.len(), c.character.mesh.positions.len(), c.animations.len());
-            }
-            Err(e) => {
-                println!("refused {}: {e}", path.display());
-                refused.push((path.file_name().unwrap().to_string_lossy().into_owned(), e));
-            }
-        }
+        let c = character(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let expected = if path.extension().unwrap() == "glb" { CharacterFormat::Glb } else { CharacterFormat::Gltf };
+        assert_eq!(c.format, expected);
     }
-    // The animation library: a skin and 15 clips but no mesh node.
-    assert_eq!(refused.len(), 1, "{refused:?}");
-    let (name, e) = &refused[0];
-    assert_eq!(name, "Med_General.glb");
-    assert!(matches!(e, Error::Parse { pointer, .. } if pointer == "/skins/0"), "{e:?}");
-    assert!(e.to_string().contains("skins[0] is used by no mesh node"), "{e}");
     let fbx = dir.join("quaternius_male_casual_fbx/Male_Casual.fbx");
     let e = parse_message(character(&fbx).unwrap_err());
     assert!(e.contains("Male_Casual.fbx") && e.contains("FBX is not supported"), "{e}");
@@ -238,7 +222,7 @@ fn garbage_is_a_parse_error_naming_the_file_and_the_bytes() {
 #[test]
 fn gltf_parse_errors_carry_a_json_pointer() {
     let bad = TINY_GLTF.replace(r#""count":3"#, r#""count":4"#);
-    let e = dermis::character::gltf::read_gltf_bytes(bad.as_bytes(), None, "t.gltf", "t").unwrap_err();
+    let e = dermis::character::gltf::read_gltf_bytes(bad.as_bytes(), None, "t.gltf", "t", &Default::default()).unwrap_err();
     match &e {
         Error::Parse { pointer, message, .. } => {
             assert_eq!(pointer, "/accessors/0", "{e}");
@@ -247,6 +231,6 @@ fn gltf_parse_errors_carry_a_json_pointer() {
         other => panic!("{other:?}"),
     }
     let bad = TINY_GLTF.replace(r#""POSITION":0"#, r#""POSITION":7"#);
-    let e = dermis::character::gltf::read_gltf_bytes(bad.as_bytes(), None, "t.gltf", "t").unwrap_err();
+    let e = dermis::character::gltf::read_gltf_bytes(bad.as_bytes(), None, "t.gltf", "t", &Default::default()).unwrap_err();
     assert!(matches!(&e, Error::Parse { pointer, .. } if pointer == "/meshes/0/primitives/0/attributes"), "{e}");
 }

@@ -75,6 +75,7 @@ pub(super) fn sample_animation(
     rest: &[DMat4],
     joints: &[JointNode],
     skeleton: &Skeleton,
+    _fps: Option<f64>,
 ) -> Result<Option<Motion>> {
     // Per node: translation, rotation, scale tracks.
     let mut tracks: HashMap<usize, [Option<Track>; 3]> = HashMap::new();

@@ -35,7 +35,7 @@ pub(super) fn load_buffers(doc: &Document, blob: Option<&[u8]>, folder: Option<&
 }
 
 /// The bytes behind a buffer URI: a base64 data URI, or a relative file inside `folder`.
-fn read_uri(uri: &str, folder: Option<&Path>, file: &str, what: &str, at: &str) -> Result<Vec<u8>> {
+pub(super) fn read_uri(uri: &str, folder: Option<&Path>, file: &str, what: &str, at: &str) -> Result<Vec<u8>> {
     if let Some(rest) = uri.strip_prefix("data:") {
         let (_, payload) = rest
             .split_once(";base64,")
@@ -65,6 +65,8 @@ fn read_uri(uri: &str, folder: Option<&Path>, file: &str, what: &str, at: &str) 
 /// Buffers and document, for accessor reads.
 pub(super) struct Ctx<'a> {
     pub(super) doc: &'a Document,
+    /// The JSON as written, for what the typed document drops (extras, extensions).
+    pub(super) raw: &'a serde_json::Value,
     pub(super) buffers: &'a [Vec<u8>],
     pub(super) file: &'a str,
 }

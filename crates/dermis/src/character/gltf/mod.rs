@@ -59,12 +59,16 @@ use crate::skeleton::Skeleton;
 
 mod animation;
 mod buffers;
+mod materials;
 mod scene;
+mod vrm;
 pub mod write;
 
 use animation::sample_animation;
 use buffers::{load_buffers, Ctx};
-use scene::{node_local, node_parents, skeleton_from_skin, skinned_mesh, static_mesh, world_transforms};
+use materials::read_shading;
+use scene::{build_rig, node_local, node_parents, read_body, scene_nodes, world_transforms};
+use vrm::{humanoid_nodes, VrmVersion};
 
 /// A named animation sampled on a character's skeleton.
 #[derive(Debug, Clone)]
@@ -90,51 +94,122 @@ pub struct Scene {
 /// The most frames one animation may expand to (keeps hostile key times from allocating).
 pub(super) const MAX_FRAME_VALUES: usize = 50_000_000;
 
-/// Reads a `.gltf` or `.glb` file; see the [module documentation](self).
+/// How [`read_gltf_with`] reads a file.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ReadOptions {
+    /// Resample every animation at this rate from its channels (exactly, each channel by its
+    /// own interpolation); `None` keeps the clips' own key times.
+    pub animation_fps: Option<f64>,
+}
+
+/// Reads a `.gltf`, `.glb` or `.vrm` file; see the [module documentation](self).
 pub fn read_gltf(path: impl AsRef<Path>) -> Result<Scene> {
+    read_gltf_with(path, &ReadOptions::default())
+}
+
+/// [`read_gltf`] with options.
+pub fn read_gltf_with(path: impl AsRef<Path>, options: &ReadOptions) -> Result<Scene> {
     let path = path.as_ref();
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     let folder = path.parent().unwrap_or(Path::new("."));
     let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "gltf".into());
-    read_gltf_bytes(&bytes, Some(folder), &path.display().to_string(), &name)
+    read_gltf_bytes(&bytes, Some(folder), &path.display().to_string(), &name, options)
 }
 
-/// Reads glTF from memory. `folder` is where external buffers are looked up (`None` refuses
-/// them); `file` names the source in errors.
-pub fn read_gltf_bytes(bytes: &[u8], folder: Option<&Path>, file: &str, name: &str) -> Result<Scene> {
+/// Reads glTF from memory. `folder` is where external buffers and images are looked up
+/// (`None` refuses them); `file` names the source in errors.
+pub fn read_gltf_bytes(bytes: &[u8], folder: Option<&Path>, file: &str, name: &str, options: &ReadOptions) -> Result<Scene> {
     // Our reference checks first: the crate's own validation indexes arrays unchecked.
     let gltf = gltf::Gltf::from_slice_without_validation(bytes).map_err(|e| gltf_error(file, e))?;
     check_references(gltf.document.as_json(), file)?;
     validate(gltf.document.as_json(), file)?;
+    let raw = raw_json(bytes, file)?;
     let buffers = load_buffers(&gltf.document, gltf.blob.as_deref(), folder, file)?;
     let doc = &gltf.document;
-    let ctx = Ctx { doc, buffers: &buffers, file };
+    let ctx = Ctx { doc, raw: &raw, buffers: &buffers, file };
     let parents = node_parents(doc, file)?;
     let rest: Vec<DMat4> = doc.nodes().map(|n| node_local(&n)).collect();
     let rest_world = world_transforms(&parents, &rest);
+    let mut warnings = Vec::new();
 
-    let skin = doc.skins().next();
-    let (skeleton, joint_nodes) = match &skin {
-        Some(skin) => skeleton_from_skin(skin, &parents, &rest, file)?,
-        None => (Skeleton::new(vec![], vec![], vec![])?, vec![]),
+    let rig = build_rig(&ctx, &parents, &rest_world, &mut warnings)?;
+    let body = read_body(&ctx, rig.as_ref(), &parents, &rest_world, &scene_nodes(doc), &mut warnings)?;
+    let shading = read_shading(&ctx, folder, &mut warnings)?;
+    let vrm = humanoid_nodes(&ctx)?;
+    let (skeleton, inverse_bind, joints, joint_of_node) = match rig {
+        Some(r) => (r.skeleton, r.bind_world.iter().map(DMat4::inverse).collect(), r.joints, r.joint_of_node),
+        None => (Skeleton::new(vec![], vec![], vec![])?, vec![], vec![], Default::default()),
     };
-    let (mesh, weights, inverse_bind) = match &skin {
-        Some(skin) => skinned_mesh(&ctx, skin, &joint_nodes, &rest_world)?,
-        None => (static_mesh(&ctx, &rest_world)?, None, vec![]),
-    };
-    let character = Character::new(name, mesh, skeleton, inverse_bind, weights);
+    let mut humanoid = Vec::new();
+    if let Some((_, bones)) = &vrm {
+        for (role, node) in bones {
+            match joint_of_node.get(node) {
+                Some(&j) => humanoid.push((role.clone(), skeleton.names[j].clone())),
+                None => warnings.push(format!("VRM humanoid bone '{role}' is nodes[{node}], which no skin uses as a joint; it is left out")),
+            }
+        }
+    }
+    let mut character = Character { name: name.to_string(), mesh: body.mesh, skeleton, inverse_bind, weights: body.weights, parts: body.parts, shading, humanoid };
+    character.validate_parts().map_err(|e| Error::parse(file, 0, format!("the parts read do not tile the mesh: {e}")))?;
 
     let mut animations = Vec::new();
-    if !joint_nodes.is_empty() {
+    if !joints.is_empty() {
         for anim in doc.animations() {
-            let motion = sample_animation(&ctx, &anim, &rest, &joint_nodes, &character.skeleton)?;
+            let motion = sample_animation(&ctx, &anim, &rest, &joints, &character.skeleton, options.animation_fps)?;
             if let Some(motion) = motion {
                 let name = anim.name().map(str::to_string).unwrap_or_else(|| format!("animation{}", anim.index()));
                 animations.push(Animation { name, motion });
             }
         }
     }
-    Ok(Scene { character, animations, warnings: vec![] })
+    if matches!(vrm, Some((VrmVersion::V0, _))) {
+        turn_around(&mut character, &mut animations);
+    }
+    Ok(Scene { character, animations, warnings })
+}
+
+/// The document's JSON as a value (for extras and extensions the typed document drops): the
+/// whole file, or a GLB's JSON chunk (its header was checked by the `gltf` crate).
+fn raw_json(bytes: &[u8], file: &str) -> Result<serde_json::Value> {
+    let json = if bytes.starts_with(b"glTF") {
+        let len = bytes.get(12..16).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize);
+        len.and_then(|l| bytes.get(20..20usize.checked_add(l)?)).ok_or_else(|| Error::parse(file, 0, "the GLB JSON chunk runs past the end of the file"))?
+    } else {
+        bytes
+    };
+    serde_json::from_slice(json).map_err(|e| Error::parse(file, e.line(), format!("invalid glTF JSON: {e}")))
+}
+
+/// Turns a VRM 0.x avatar (which faces −Z) half a turn about +Y, so that it faces +Z as glTF
+/// and every other character here does: the mesh, the rest pose, the inverse bind matrices
+/// and every clip's root joints.
+fn turn_around(character: &mut Character, animations: &mut [Animation]) {
+    let turn = DMat4::from_rotation_y(std::f64::consts::PI);
+    let flip = |v: &mut glam::Vec3| *v = glam::Vec3::new(-v.x, v.y, -v.z);
+    character.mesh.positions.iter_mut().for_each(flip);
+    character.mesh.normals.iter_mut().for_each(flip);
+    for part in &mut character.parts {
+        for target in &mut part.morph_targets {
+            target.positions.iter_mut().for_each(flip);
+            target.normals.iter_mut().flatten().for_each(flip);
+        }
+    }
+    let roots: Vec<usize> = (0..character.skeleton.len()).filter(|&j| character.skeleton.parents[j].is_none()).collect();
+    for &j in &roots {
+        character.skeleton.rest_local[j] = turn * character.skeleton.rest_local[j];
+    }
+    for m in &mut character.inverse_bind {
+        *m *= turn.inverse();
+    }
+    let nj = character.skeleton.len();
+    for anim in animations {
+        anim.motion.skeleton = character.skeleton.clone();
+        for frame in anim.motion.local.chunks_exact_mut(nj) {
+            for &j in &roots {
+                frame[j] = turn * frame[j];
+            }
+        }
+    }
 }
 
 /// The `gltf` crate's schema validation (required fields, index ranges, POSITION min/max).

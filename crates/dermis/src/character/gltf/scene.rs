@@ -1,17 +1,18 @@
-//! Nodes, skins and meshes: the node tree, the skin's skeleton, the merged mesh and its weights.
+//! Nodes, skins and meshes: the node tree, the rig merged from every skin, and every mesh
+//! node of the default scene as parts of one mesh with its weights.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
-use glam::{DMat4, DQuat, DVec3, Mat3, Mat4, Vec2, Vec3};
+use glam::{DMat4, DQuat, DVec3, Mat3, Mat4, Vec2, Vec3, Vec4};
 use gltf::accessor::{DataType, Dimensions};
 use gltf::mesh::Mode;
 use gltf::{Document, Semantic};
 
 use super::buffers::Ctx;
-use crate::character::{compute_normals, Mesh};
+use crate::character::{MorphTarget, Part as CharacterPart, PartKind};
 use crate::error::{Error, Result};
+use crate::mesh::{vertex_normals, Mesh, Weights, MAX_INFLUENCES};
 use crate::skeleton::Skeleton;
-use crate::mesh::{Weights, MAX_INFLUENCES};
 
 /// Parent node of every node; errors on a node with two parents or a cycle.
 pub(super) fn node_parents(doc: &Document, file: &str) -> Result<Vec<Option<usize>>> {
@@ -84,25 +85,98 @@ pub(super) fn world_transforms(parents: &[Option<usize>], local: &[DMat4]) -> Ve
     world.into_iter().map(|m| m.unwrap()).collect()
 }
 
-/// The skin's joints as a skeleton: parents first, each joint's parent its nearest joint
-/// ancestor. Returns the skeleton and, per skeleton joint, `(node, skin slot)`.
-pub(super) fn skeleton_from_skin(
-    skin: &gltf::Skin,
-    parents: &[Option<usize>],
-    rest: &[DMat4],
-    file: &str,
-) -> Result<(Skeleton, Vec<JointNode>)> {
-    let nodes: Vec<usize> = skin.joints().map(|n| n.index()).collect();
-    if nodes.is_empty() {
-        return Err(Error::parse_at(file, format!("/skins/{}/joints", skin.index()), format!("skins[{}] has no joints", skin.index())));
+/// One skeleton joint: its node, and the nodes whose local transforms compose its local
+/// transform (the node itself first, then its non-joint ancestors up to the parent joint,
+/// exclusive).
+#[derive(Debug, Clone)]
+pub(super) struct JointNode {
+    pub(super) node: usize,
+    pub(super) folded: Vec<usize>,
+}
+
+/// One skin: its inverse bind matrices and the skeleton joint of each of its slots.
+struct SkinSlots {
+    ibm: Vec<DMat4>,
+    joint: Vec<usize>,
+}
+
+/// The character's skeleton, merged from every skin by node, posed at the bind pose.
+pub(super) struct Rig {
+    pub(super) skeleton: Skeleton,
+    /// Per skeleton joint: its node and folded nodes.
+    pub(super) joints: Vec<JointNode>,
+    /// The skeleton joint of every joint node.
+    pub(super) joint_of_node: HashMap<usize, usize>,
+    /// Bind-pose world transform `[J]` of each joint: the inverse of its inverse bind matrix
+    /// in the first skin listing it.
+    pub(super) bind_world: Vec<DMat4>,
+    skins: Vec<SkinSlots>,
+}
+
+/// Builds the rig from every skin, or `None` for a file without skins.
+///
+/// A joint's bind pose comes from the first skin `s` that lists it: `bind[j] = M_s · IBM_s[j]⁻¹`,
+/// where `M_s` is the world transform (node TRS) of the first mesh node using the skin. The
+/// inverse bind matrix takes that mesh's vertices into the joint's frame, so at the bind pose
+/// glTF's skinning `Σ w · bind[j] · IBM_s[j] · v` places the mesh at `M_s · v`, where it was
+/// modelled. (A skin no mesh uses takes `M_s` from its first joint: `rest_world · IBM`.) A
+/// skin without matrices binds at the nodes' rest pose. The skeleton's rest pose *is* that
+/// bind pose: `rest_local[j] = bind[parent]⁻¹ · bind[j]`, so `rest_world[j] · inverse_bind[j] = I`.
+/// Joints are ordered parents first (stable in first-listed order); a joint's parent is its
+/// nearest joint ancestor node.
+pub(super) fn build_rig(ctx: &Ctx, parents: &[Option<usize>], rest_world: &[DMat4], warnings: &mut Vec<String>) -> Result<Option<Rig>> {
+    if ctx.doc.skins().len() == 0 {
+        return Ok(None);
     }
-    let mut slot_of: HashMap<usize, usize> = HashMap::new();
-    for (slot, &n) in nodes.iter().enumerate() {
-        if slot_of.insert(n, slot).is_some() {
-            return Err(Error::parse_at(file, format!("/skins/{}/joints/{slot}", skin.index()), format!("skins[{}].joints[{slot}]: node {n} is listed twice", skin.index())));
+    let mut first_listed: Vec<usize> = Vec::new();
+    let mut bind_of_node: HashMap<usize, DMat4> = HashMap::new();
+    let mut skin_nodes: Vec<(Vec<usize>, Vec<DMat4>)> = Vec::new();
+    let mut mesh_of_skin: HashMap<usize, usize> = HashMap::new();
+    for node in ctx.doc.nodes().filter(|n| n.mesh().is_some()) {
+        if let Some(skin) = node.skin() {
+            mesh_of_skin.entry(skin.index()).or_insert(node.index());
         }
     }
-    // Depth of each joint node orders parents before children (a stable sort keeps file order).
+    for skin in ctx.doc.skins() {
+        let s = skin.index();
+        let nodes: Vec<usize> = skin.joints().map(|n| n.index()).collect();
+        if nodes.is_empty() {
+            return Err(ctx.err(format!("/skins/{s}/joints"), format!("skins[{s}] has no joints")));
+        }
+        let mut seen = HashSet::new();
+        for (slot, &n) in nodes.iter().enumerate() {
+            if !seen.insert(n) {
+                return Err(ctx.err(format!("/skins/{s}/joints/{slot}"), format!("skins[{s}].joints[{slot}]: node {n} is listed twice")));
+            }
+        }
+        let ibm = read_inverse_binds(ctx, &skin, nodes.len())?;
+        let placed = match (mesh_of_skin.get(&s), &ibm) {
+            (Some(&mesh_node), _) => rest_world[mesh_node],
+            (None, Some(m)) => rest_world[nodes[0]] * m[0],
+            (None, None) => DMat4::IDENTITY,
+        };
+        for (slot, &n) in nodes.iter().enumerate() {
+            if bind_of_node.contains_key(&n) {
+                continue;
+            }
+            let bind = match &ibm {
+                Some(m) => {
+                    let det = m[slot].determinant();
+                    if !(det.is_finite() && det.abs() > 1e-15) {
+                        let name = ctx.doc.nodes().nth(n).and_then(|x| x.name().map(str::to_string)).unwrap_or_else(|| format!("node{n}"));
+                        return Err(ctx.err(format!("/skins/{s}/inverseBindMatrices"), format!("skins[{s}].inverseBindMatrices[{slot}] (joint '{name}') is singular (determinant {det:e})")));
+                    }
+                    placed * m[slot].inverse()
+                }
+                None => rest_world[n],
+            };
+            bind_of_node.insert(n, bind);
+            first_listed.push(n);
+        }
+        let ibm = ibm.unwrap_or_else(|| vec![DMat4::IDENTITY; nodes.len()]);
+        skin_nodes.push((nodes, ibm));
+    }
+    // Parents first: by depth in the node tree, stable in first-listed order.
     let depth = |mut n: usize| {
         let mut d = 0;
         while let Some(p) = parents[n] {
@@ -111,20 +185,24 @@ pub(super) fn skeleton_from_skin(
         }
         d
     };
-    let mut order: Vec<usize> = (0..nodes.len()).collect();
-    order.sort_by_key(|&s| depth(nodes[s]));
+    let mut order = first_listed.clone();
+    order.sort_by_key(|&n| depth(n));
     let mut joint_of_node: HashMap<usize, usize> = HashMap::new();
     let mut names = Vec::with_capacity(order.len());
     let mut skel_parents = Vec::with_capacity(order.len());
     let mut rest_local = Vec::with_capacity(order.len());
     let mut joints = Vec::with_capacity(order.len());
-    let mut used_names = std::collections::HashSet::new();
-    for (j, &slot) in order.iter().enumerate() {
-        let node = nodes[slot];
+    let mut bind_world: Vec<DMat4> = Vec::with_capacity(order.len());
+    let mut used_names = HashSet::new();
+    for (j, &node) in order.iter().enumerate() {
         let (parent_joint, folded) = fold_to_joint_parent(node, parents, &joint_of_node);
-        let local = folded.iter().rev().fold(DMat4::IDENTITY, |acc, &n| acc * rest[n]);
+        let bind = bind_of_node[&node];
+        let local = match parent_joint {
+            Some(p) => bind_world[p].inverse() * bind,
+            None => bind,
+        };
         joint_of_node.insert(node, j);
-        let base = skin.joints().nth(slot).and_then(|n| n.name().map(str::to_string)).unwrap_or_else(|| format!("node{node}"));
+        let base = ctx.doc.nodes().nth(node).and_then(|n| n.name().map(str::to_string)).unwrap_or_else(|| format!("node{node}"));
         let mut name = base.clone();
         let mut k = 1;
         while !used_names.insert(name.clone()) {
@@ -134,21 +212,63 @@ pub(super) fn skeleton_from_skin(
         names.push(name);
         skel_parents.push(parent_joint);
         rest_local.push(local);
-        joints.push(JointNode { node, slot, folded });
+        joints.push(JointNode { node, folded });
+        bind_world.push(bind);
     }
-    let skeleton = Skeleton::new(names, skel_parents, rest_local)
-        .map_err(|e| Error::parse_at(file, format!("/skins/{}", skin.index()), format!("skins[{}]: {e}", skin.index())))?;
-    Ok((skeleton, joints))
+    let skeleton = Skeleton::new(names, skel_parents, rest_local).map_err(|e| ctx.err("/skins", format!("skins: {e}")))?;
+    let skins = skin_nodes.into_iter().map(|(nodes, ibm)| SkinSlots { joint: nodes.iter().map(|n| joint_of_node[n]).collect(), ibm }).collect();
+    let rig = Rig { skeleton, joints, joint_of_node, bind_world, skins };
+    if let Some(w) = bind_disagreement(&rig, rest_world) {
+        warnings.push(w);
+    }
+    Ok(Some(rig))
 }
 
-/// One skeleton joint: its node, its slot in the skin's `joints`, and the nodes whose local
-/// transforms compose its local transform (the node itself first, then its non-joint
-/// ancestors up to the parent joint, exclusive).
-#[derive(Debug, Clone)]
-pub(super) struct JointNode {
-    pub(super) node: usize,
-    pub(super) slot: usize,
-    pub(super) folded: Vec<usize>,
+fn read_inverse_binds(ctx: &Ctx, skin: &gltf::Skin, nj: usize) -> Result<Option<Vec<DMat4>>> {
+    let Some(acc) = skin.inverse_bind_matrices() else { return Ok(None) };
+    let label = format!("skins[{}].inverseBindMatrices", skin.index());
+    let at = format!("/skins/{}/inverseBindMatrices", skin.index());
+    let v = ctx.read_as(&acc, Dimensions::Mat4, &label)?;
+    if v.len() != 16 * nj {
+        return Err(ctx.err(&at, format!("{label}: {} matrices for {nj} joints", v.len() / 16)));
+    }
+    let m: Vec<DMat4> = v.chunks_exact(16).map(DMat4::from_cols_slice).collect();
+    if let Some(i) = m.iter().position(|m| !m.is_finite()) {
+        return Err(ctx.err(&at, format!("{label}[{i}] is not finite")));
+    }
+    Ok(Some(m))
+}
+
+/// A warning when the nodes' rest transforms are not the bind pose (a file saved on an
+/// animation frame): how many joints differ and the largest difference.
+fn bind_disagreement(rig: &Rig, rest_world: &[DMat4]) -> Option<String> {
+    let positions: Vec<DVec3> = rig.bind_world.iter().map(|m| m.w_axis.truncate()).collect();
+    let lo = positions.iter().copied().fold(DVec3::INFINITY, DVec3::min);
+    let hi = positions.iter().copied().fold(DVec3::NEG_INFINITY, DVec3::max);
+    let size = (hi - lo).length().max(1e-9);
+    let (mut count, mut worst) = (0, (0.0f64, 0.0f64, 0usize));
+    for (j, jn) in rig.joints.iter().enumerate() {
+        let (node, bind) = (rest_world[jn.node], rig.bind_world[j]);
+        let distance = (node.w_axis.truncate() - bind.w_axis.truncate()).length();
+        let (_, rn, _) = node.to_scale_rotation_translation();
+        let (_, rb, _) = bind.to_scale_rotation_translation();
+        let angle = rn.normalize().angle_between(rb.normalize()).to_degrees();
+        if distance > 1e-4 * size || angle > 0.1 {
+            count += 1;
+            if distance / size + angle / 180.0 > worst.0 / size + worst.1 / 180.0 {
+                worst = (distance, angle, j);
+            }
+        }
+    }
+    (count > 0).then(|| {
+        format!(
+            "the nodes' rest transforms differ from the bind pose (inverse bind matrices) at {count} of {} joints (most at '{}': {:.1} cm, {:.1}°); the bind pose is used as the rest pose",
+            rig.joints.len(),
+            rig.skeleton.names[worst.2],
+            worst.0 * 100.0,
+            worst.1
+        )
+    })
 }
 
 fn fold_to_joint_parent(node: usize, parents: &[Option<usize>], joint_of_node: &HashMap<usize, usize>) -> (Option<usize>, Vec<usize>) {
@@ -164,17 +284,201 @@ fn fold_to_joint_parent(node: usize, parents: &[Option<usize>], joint_of_node: &
     (None, folded)
 }
 
-/// Vertices, corners and influences of one primitive before merging.
-struct Part {
+/// The nodes of the default scene (the `scene` property, else the first scene, else every
+/// node when the file has no scenes).
+pub(super) fn scene_nodes(doc: &Document) -> Vec<bool> {
+    let n = doc.nodes().len();
+    let scene = doc.default_scene().or_else(|| doc.scenes().next());
+    let Some(scene) = scene else { return vec![true; n] };
+    let mut inside = vec![false; n];
+    let mut stack: Vec<gltf::Node> = scene.nodes().collect();
+    while let Some(node) = stack.pop() {
+        if !std::mem::replace(&mut inside[node.index()], true) {
+            stack.extend(node.children());
+        }
+    }
+    inside
+}
+
+/// The character's mesh, weights and parts, with the bind inverse matrices, from every mesh
+/// node of the default scene.
+pub(super) struct Body {
+    pub(super) mesh: Mesh,
+    pub(super) weights: Option<Weights>,
+    pub(super) parts: Vec<CharacterPart>,
+}
+
+/// Reads every mesh node of the default scene into one mesh, in node order, one part per
+/// primitive, everything in the bind pose's world frame:
+///
+/// * a **skinned** node (with a skin) has each vertex posed at the bind pose by its own skin:
+///   `v = Σ w_k · bind[j_k] · IBM_s[k] · v_mesh` (for a skin whose matrices agree with the
+///   rig's, `bind[j]·IBM_s[j] = I` and `v = v_mesh`; a skin bound in another pose is re-posed
+///   to the rig's, with a warning);
+/// * a **rigid** node (no skin, with a joint node at or above it) follows its nearest joint
+///   `J` with weight 1: `v = bind[J] · rest_world[J]⁻¹ · rest_world[node] · v_mesh`;
+/// * a **static** node (no joint above it) stays at `rest_world[node] · v_mesh`.
+pub(super) fn read_body(ctx: &Ctx, rig: Option<&Rig>, parents: &[Option<usize>], rest_world: &[DMat4], in_scene: &[bool], warnings: &mut Vec<String>) -> Result<Body> {
+    let mut mesh = Mesh::default();
+    let mut normals: Vec<Option<Vec3>> = Vec::new();
+    let mut uvs: Vec<Option<Vec2>> = Vec::new();
+    let mut colors: Vec<Option<Vec4>> = Vec::new();
+    let mut influences: Vec<Vec<(u32, f32)>> = Vec::new();
+    let mut parts = Vec::new();
+    let mut warned_skins = HashSet::new();
+    for node in ctx.doc.nodes().filter(|n| in_scene[n.index()]) {
+        let Some(gmesh) = node.mesh() else { continue };
+        let n = node.index();
+        let base_name = node.name().or(gmesh.name()).map(str::to_string).unwrap_or_else(|| format!("node{n}"));
+        let several = gmesh.primitives().len() > 1;
+        let kind = match (node.skin(), rig) {
+            (Some(skin), Some(_)) => Placement::Skinned(skin.index()),
+            (None, Some(rig)) => match nearest_joint(n, parents, &rig.joint_of_node) {
+                Some(j) => Placement::Rigid(j, rig.bind_world[j] * rest_world[rig.joints[j].node].inverse() * rest_world[n]),
+                None => Placement::Static(rest_world[n]),
+            },
+            _ => Placement::Static(rest_world[n]),
+        };
+        for prim in gmesh.primitives() {
+            let num_slots = match kind {
+                Placement::Skinned(s) => Some(rig.expect("skinned implies a rig").skins[s].joint.len()),
+                _ => None,
+            };
+            let read = read_primitive(ctx, &gmesh, &prim, num_slots)?;
+            let count = read.positions.len();
+            // Per vertex: the bind-pose transform and the influences on skeleton joints.
+            let (transforms, infl): (Vec<DMat4>, Vec<Vec<(u32, f32)>>) = match (&kind, rig) {
+                (Placement::Skinned(s), Some(rig)) => {
+                    let skin = &rig.skins[*s];
+                    let offsets: Vec<DMat4> = skin.joint.iter().zip(&skin.ibm).map(|(&j, ibm)| rig.bind_world[j] * *ibm).collect();
+                    let spread = offsets.iter().map(|m| max_abs_diff(m, &offsets[0])).fold(0.0, f64::max);
+                    if spread > 1e-5 && warned_skins.insert(*s) {
+                        warnings.push(format!("skins[{s}] was bound in another pose than the rig's first skin (matrices differ by up to {spread:.2e}); its mesh is re-posed to the common bind pose"));
+                    }
+                    let lists = read.influences.expect("skinned primitives carry influences");
+                    let transforms = lists.iter().map(|l| blend(l, &offsets)).collect();
+                    let mapped = lists.into_iter().map(|l| l.into_iter().map(|(slot, w)| (skin.joint[slot as usize] as u32, w)).collect()).collect();
+                    (transforms, mapped)
+                }
+                (Placement::Rigid(j, m), _) => (vec![*m; count], vec![vec![(*j as u32, 1.0)]; count]),
+                (Placement::Static(m), _) => (vec![*m; count], vec![vec![(0, 1.0)]; count]),
+                (Placement::Skinned(_), None) => unreachable!("skinned placement needs a rig"),
+            };
+            let v0 = mesh.positions.len();
+            let f0 = mesh.faces.len();
+            mesh.faces.extend(read.faces.iter().map(|f| f.map(|i| i + v0 as u32)));
+            let normal_matrices: Vec<Mat3> = transforms.iter().map(|m| Mat3::from_mat4(m.as_mat4()).inverse().transpose()).collect();
+            mesh.positions.extend(read.positions.iter().zip(&transforms).map(|(p, m)| m.transform_point3(p.as_dvec3()).as_vec3()));
+            match &read.normals {
+                Some(ns) => normals.extend(ns.iter().zip(&normal_matrices).map(|(n, m)| Some(unit(*m * *n)))),
+                None => normals.extend(std::iter::repeat_n(None, count)),
+            }
+            match read.uvs {
+                Some(u) => uvs.extend(u.into_iter().map(Some)),
+                None => uvs.extend(std::iter::repeat_n(None, count)),
+            }
+            match read.colors {
+                Some(c) => colors.extend(c.into_iter().map(Some)),
+                None => colors.extend(std::iter::repeat_n(None, count)),
+            }
+            influences.extend(infl);
+            let morph_targets = read
+                .morph_targets
+                .into_iter()
+                .map(|t| MorphTarget {
+                    positions: t.positions.iter().zip(&transforms).map(|(d, m)| m.transform_vector3(d.as_dvec3()).as_vec3()).collect(),
+                    normals: t.normals.map(|ns| ns.iter().zip(&normal_matrices).map(|(d, m)| *m * *d).collect()),
+                    ..t
+                })
+                .collect();
+            parts.push(CharacterPart {
+                name: if several { format!("{base_name}:{}", prim.index()) } else { base_name.clone() },
+                kind: match kind {
+                    Placement::Skinned(_) => PartKind::Skinned,
+                    Placement::Rigid(j, _) => PartKind::Rigid { joint: j },
+                    Placement::Static(_) => PartKind::Static,
+                },
+                material: prim.material().index(),
+                vertices: v0..mesh.positions.len(),
+                faces: f0..mesh.faces.len(),
+                morph_targets,
+            });
+        }
+    }
+    // Attributes some parts lack: normals computed from the faces, UVs and colours filled
+    // with (0, 0) and white, so each attribute is whole or absent.
+    let computed = vertex_normals(&mesh.positions, &mesh.faces);
+    mesh.normals = normals.iter().zip(&computed).map(|(n, c)| n.unwrap_or(*c)).collect();
+    if uvs.iter().any(Option::is_some) {
+        mesh.uvs = Some(uvs.iter().map(|u| u.unwrap_or(Vec2::ZERO)).collect());
+    }
+    if colors.iter().any(Option::is_some) {
+        mesh.colors = Some(colors.iter().map(|c| c.unwrap_or(Vec4::ONE)).collect());
+    }
+    let weights = match rig {
+        Some(rig) => Some(pack_weights(influences, rig.skeleton.len())?),
+        None => None,
+    };
+    Ok(Body { mesh, weights, parts })
+}
+
+/// Where a mesh node's vertices go and how they follow the rig.
+enum Placement {
+    /// Skinned by `skins[s]`.
+    Skinned(usize),
+    /// Follows joint `j`; the matrix takes the node's mesh to the bind pose.
+    Rigid(usize, DMat4),
+    /// Stays put; the matrix is the node's rest world transform.
+    Static(DMat4),
+}
+
+/// The joint at or nearest above `node`.
+fn nearest_joint(node: usize, parents: &[Option<usize>], joint_of_node: &HashMap<usize, usize>) -> Option<usize> {
+    let mut cur = Some(node);
+    while let Some(n) = cur {
+        if let Some(&j) = joint_of_node.get(&n) {
+            return Some(j);
+        }
+        cur = parents[n];
+    }
+    None
+}
+
+/// `Σ w_k · offsets[slot_k]` over one vertex's influences, normalised by the weight sum.
+fn blend(influences: &[(u32, f32)], offsets: &[DMat4]) -> DMat4 {
+    let sum: f64 = influences.iter().map(|p| p.1 as f64).sum();
+    let mut acc = DMat4::ZERO;
+    for &(slot, w) in influences {
+        acc += offsets[slot as usize] * (w as f64 / sum);
+    }
+    acc
+}
+
+fn max_abs_diff(a: &DMat4, b: &DMat4) -> f64 {
+    (*a - *b).to_cols_array().iter().fold(0.0, |m, x| m.max(x.abs()))
+}
+
+fn unit(v: Vec3) -> Vec3 {
+    if v.is_finite() && v.length_squared() > 0.0 {
+        v.normalize()
+    } else {
+        Vec3::Y
+    }
+}
+
+/// One primitive's attributes as the file stores them (mesh space), checked.
+struct Primitive {
     positions: Vec<Vec3>,
     normals: Option<Vec<Vec3>>,
     uvs: Option<Vec<Vec2>>,
+    colors: Option<Vec<Vec4>>,
     faces: Vec<[u32; 3]>,
     /// Per vertex: (skin slot, weight) pairs with non-zero weight.
     influences: Option<Vec<Vec<(u32, f32)>>>,
+    morph_targets: Vec<MorphTarget>,
 }
 
-fn read_primitive(ctx: &Ctx, mesh: &gltf::Mesh, prim: &gltf::Primitive, num_joints: Option<usize>) -> Result<Part> {
+fn read_primitive(ctx: &Ctx, mesh: &gltf::Mesh, prim: &gltf::Primitive, num_joints: Option<usize>) -> Result<Primitive> {
     let what = format!("meshes[{}].primitives[{}]", mesh.index(), prim.index());
     let at = format!("/meshes/{}/primitives/{}", mesh.index(), prim.index());
     let attr = |name: &str| format!("{at}/attributes/{name}");
@@ -210,6 +514,22 @@ fn read_primitive(ctx: &Ctx, mesh: &gltf::Mesh, prim: &gltf::Primitive, num_join
         }
         None => None,
     };
+    let colors = match prim.get(&Semantic::Colors(0)) {
+        Some(acc) => {
+            let label = format!("{what} COLOR_0");
+            let (v, width) = match acc.dimensions() {
+                Dimensions::Vec3 => (ctx.read_as(&acc, Dimensions::Vec3, &label)?, 3),
+                _ => (ctx.read_as(&acc, Dimensions::Vec4, &label)?, 4),
+            };
+            attr_len(v.len() / width, "COLOR_0")?;
+            if v.iter().any(|x| !x.is_finite()) {
+                return Err(ctx.err(attr("COLOR_0"), format!("{label} holds a value that is not finite")));
+            }
+            Some(v.chunks_exact(width).map(|c| Vec4::new(c[0] as f32, c[1] as f32, c[2] as f32, if width == 4 { c[3] as f32 } else { 1.0 })).collect())
+        }
+        None => None,
+    };
+    let morph_targets = read_morph_targets(ctx, mesh, prim, (&what, &at), n)?;
     let indices: Vec<u32> = match prim.indices() {
         Some(acc) => {
             let label = format!("{what} indices");
@@ -230,7 +550,32 @@ fn read_primitive(ctx: &Ctx, mesh: &gltf::Mesh, prim: &gltf::Primitive, num_join
         Some(nj) => Some(read_influences(ctx, prim, (&what, &at), n, nj)?),
         None => None,
     };
-    Ok(Part { positions, normals, uvs, faces, influences })
+    Ok(Primitive { positions, normals, uvs, colors, faces, influences, morph_targets })
+}
+
+/// A primitive's morph targets: POSITION (and NORMAL) offsets, named by the mesh's
+/// `extras.targetNames` where it has them, with the mesh's default `weights`.
+fn read_morph_targets(ctx: &Ctx, mesh: &gltf::Mesh, prim: &gltf::Primitive, (what, at): (&str, &str), n: usize) -> Result<Vec<MorphTarget>> {
+    let extras = ctx.raw.pointer(&format!("/meshes/{}", mesh.index()));
+    let names = extras.and_then(|m| m.pointer("/extras/targetNames")).and_then(|v| v.as_array());
+    let defaults = mesh.weights().unwrap_or(&[]);
+    let mut out = Vec::new();
+    for (t, target) in prim.morph_targets().enumerate() {
+        let read = |acc: Option<gltf::Accessor>, name: &str| -> Result<Option<Vec<Vec3>>> {
+            let Some(acc) = acc else { return Ok(None) };
+            let label = format!("{what} targets[{t}].{name}");
+            let v = ctx.read_as(&acc, Dimensions::Vec3, &label)?;
+            if v.len() != 3 * n || v.iter().any(|x| !x.is_finite()) {
+                return Err(ctx.err(format!("{at}/targets/{t}/{name}"), format!("{label}: needs {n} finite offsets, one per vertex")));
+            }
+            Ok(Some(v.chunks_exact(3).map(|c| DVec3::new(c[0], c[1], c[2]).as_vec3()).collect()))
+        };
+        let positions = read(target.positions(), "POSITION")?.unwrap_or_else(|| vec![Vec3::ZERO; n]);
+        let normals = read(target.normals(), "NORMAL")?;
+        let name = names.and_then(|a| a.get(t)).and_then(|v| v.as_str()).map(str::to_string).unwrap_or_else(|| format!("target{t}"));
+        out.push(MorphTarget { name, positions, normals, default_weight: defaults.get(t).copied().unwrap_or(0.0) });
+    }
+    Ok(out)
 }
 
 /// JOINTS_s/WEIGHTS_s for s = 0, 1: non-zero influences per vertex, checked.
@@ -285,102 +630,10 @@ fn read_influences(ctx: &Ctx, prim: &gltf::Primitive, (what, at): (&str, &str), 
     Ok(out)
 }
 
-/// Concatenates parts, offsetting faces.
-fn merge(parts: Vec<Part>) -> (Mesh, Option<Vec<Vec<(u32, f32)>>>) {
-    let all_normals = parts.iter().all(|p| p.normals.is_some());
-    let all_uvs = !parts.is_empty() && parts.iter().all(|p| p.uvs.is_some());
-    let skinned = !parts.is_empty() && parts.iter().all(|p| p.influences.is_some());
-    let mut mesh = Mesh::default();
-    let mut normals = Vec::new();
-    let mut uvs = Vec::new();
-    let mut influences = Vec::new();
-    for part in parts {
-        let base = mesh.positions.len() as u32;
-        mesh.faces.extend(part.faces.iter().map(|f| f.map(|i| i + base)));
-        mesh.positions.extend(part.positions);
-        if let Some(n) = part.normals {
-            normals.extend(n);
-        }
-        if let Some(u) = part.uvs {
-            uvs.extend(u);
-        }
-        if let Some(i) = part.influences {
-            influences.extend(i);
-        }
-    }
-    mesh.normals = if all_normals { normals } else { compute_normals(&mesh.positions, &mesh.faces) };
-    mesh.uvs = all_uvs.then_some(uvs);
-    (mesh, skinned.then_some(influences))
-}
-
-/// Applies an affine transform to positions and (inverse-transpose) normals.
-fn bake(mesh: &mut Mesh, m: DMat4) {
-    let m32 = m.as_mat4();
-    let normal_m = Mat3::from_mat4(m32).inverse().transpose();
-    for p in &mut mesh.positions {
-        *p = m32.transform_point3(*p);
-    }
-    for n in &mut mesh.normals {
-        let t = normal_m * *n;
-        *n = if t.length_squared() > 0.0 { t.normalize() } else { Vec3::Y };
-    }
-}
-
-pub(super) fn skinned_mesh(ctx: &Ctx, skin: &gltf::Skin, joints: &[JointNode], rest_world: &[DMat4]) -> Result<(Mesh, Option<Weights>, Vec<DMat4>)> {
-    let nj = joints.len();
-    let ibm: Vec<DMat4> = match skin.inverse_bind_matrices() {
-        Some(acc) => {
-            let label = format!("skins[{}].inverseBindMatrices", skin.index());
-            let at = format!("/skins/{}/inverseBindMatrices", skin.index());
-            let v = ctx.read_as(&acc, Dimensions::Mat4, &label)?;
-            if v.len() != 16 * nj {
-                return Err(ctx.err(&at, format!("{label}: {} matrices for {nj} joints", v.len() / 16)));
-            }
-            let m: Vec<DMat4> = v.chunks_exact(16).map(DMat4::from_cols_slice).collect();
-            if let Some(i) = m.iter().position(|m| !m.is_finite()) {
-                return Err(ctx.err(&at, format!("{label}[{i}] is not finite")));
-            }
-            m
-        }
-        None => vec![DMat4::IDENTITY; nj],
-    };
-    let mut parts = Vec::new();
-    for node in ctx.doc.nodes().filter(|n| n.skin().is_some_and(|s| s.index() == skin.index())) {
-        if let Some(mesh) = node.mesh() {
-            for prim in mesh.primitives() {
-                parts.push(read_primitive(ctx, &mesh, &prim, Some(nj))?);
-            }
-        }
-    }
-    if parts.is_empty() {
-        return Err(ctx.err(format!("/skins/{}", skin.index()), format!("skins[{}] is used by no mesh node", skin.index())));
-    }
-    let (mut mesh, influences) = merge(parts);
-    // Joint in skeleton order j has skin slot joints[j].slot.
-    let first = joints.iter().find(|j| j.slot == 0).expect("slot 0 exists");
-    let bind = rest_world[first.node] * ibm[0];
-    let det = bind.determinant();
-    if !(det.is_finite() && det.abs() > 1e-12) {
-        return Err(ctx.err(format!("/skins/{}/inverseBindMatrices", skin.index()), format!("skins[{}]: joint 0's world·inverse-bind matrix is singular", skin.index())));
-    }
-    bake(&mut mesh, bind);
-    let bind_inv = bind.inverse();
-    let inverse_bind: Vec<DMat4> = joints.iter().map(|j| ibm[j.slot] * bind_inv).collect();
-    let mut skel_of_slot = vec![0u32; nj];
-    for (j, jn) in joints.iter().enumerate() {
-        skel_of_slot[jn.slot] = j as u32;
-    }
-    let weights = influences.map(|infl| pack_weights(infl, &skel_of_slot, nj)).transpose()?;
-    Ok((mesh, weights, inverse_bind))
-}
-
-/// Fixed-K weights from per-vertex influence lists (slots mapped to skeleton joints):
-/// duplicates of a joint summed, sorted by decreasing weight, the largest 8 kept, normalised.
-fn pack_weights(mut infl: Vec<Vec<(u32, f32)>>, skel_of_slot: &[u32], nj: usize) -> Result<Weights> {
+/// Fixed-K weights from per-vertex influence lists on skeleton joints: duplicates of a joint
+/// summed, sorted by decreasing weight, the largest 8 kept, normalised.
+fn pack_weights(mut infl: Vec<Vec<(u32, f32)>>, nj: usize) -> Result<Weights> {
     for list in &mut infl {
-        for p in list.iter_mut() {
-            p.0 = skel_of_slot[p.0 as usize];
-        }
         list.sort_by_key(|p| p.0);
         list.dedup_by(|b, a| {
             if a.0 == b.0 {
@@ -407,18 +660,3 @@ fn pack_weights(mut infl: Vec<Vec<(u32, f32)>>, skel_of_slot: &[u32], nj: usize)
     Weights::new(k, indices, values, nj)
 }
 
-pub(super) fn static_mesh(ctx: &Ctx, world: &[DMat4]) -> Result<Mesh> {
-    let mut meshes = Vec::new();
-    for node in ctx.doc.nodes() {
-        if let Some(mesh) = node.mesh() {
-            let mut parts = Vec::new();
-            for prim in mesh.primitives() {
-                parts.push(read_primitive(ctx, &mesh, &prim, None)?);
-            }
-            let (mut m, _) = merge(parts);
-            bake(&mut m, world[node.index()]);
-            meshes.push(Part { positions: m.positions, normals: Some(m.normals), uvs: m.uvs, faces: m.faces, influences: None });
-        }
-    }
-    Ok(merge(meshes).0)
-}

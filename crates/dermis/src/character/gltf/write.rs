@@ -20,7 +20,7 @@ use glam::{DMat4, DQuat, DVec3, Vec3};
 use serde_json::{json, Value};
 
 use crate::character::export::write_atomic;
-use crate::character::{Character, Mesh};
+use crate::character::{AlphaMode, Character, Mesh, Part, PartKind, Sampler, Shading, TextureSlot};
 use crate::error::{Error, Result};
 use crate::motion::Motion;
 use crate::mesh::Weights;
@@ -63,6 +63,16 @@ impl Bin {
         self.accessors.len() - 1
     }
 
+    /// Appends `bytes` as a buffer view with no accessor (an embedded image).
+    fn view(&mut self, bytes: &[u8]) -> usize {
+        while !self.data.len().is_multiple_of(4) {
+            self.data.push(0);
+        }
+        self.views.push(json!({"buffer": 0, "byteOffset": self.data.len(), "byteLength": bytes.len()}));
+        self.data.extend_from_slice(bytes);
+        self.views.len() - 1
+    }
+
     fn floats(&mut self, values: &[f32], ty: &str, width: usize, target: Option<u32>, minmax: bool) -> usize {
         let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
         let mm = minmax.then(|| {
@@ -84,8 +94,9 @@ fn vec3s(v: &[Vec3]) -> Vec<f32> {
     v.iter().flat_map(|p| p.to_array()).collect()
 }
 
-/// POSITION, NORMAL, TEXCOORD_0 (V flipped back to glTF's top-left origin) and indices.
-fn mesh_attributes(bin: &mut Bin, mesh: &Mesh) -> Result<(serde_json::Map<String, Value>, usize)> {
+/// Checks the mesh the primitives are cut from: at least one triangle, finite positions,
+/// faces inside the vertices.
+fn check_mesh(mesh: &Mesh) -> Result<()> {
     if mesh.positions.is_empty() || mesh.faces.is_empty() {
         return Err(Error::invalid("mesh", "a glTF mesh needs at least one triangle"));
     }
@@ -98,41 +109,159 @@ fn mesh_attributes(bin: &mut Bin, mesh: &Mesh) -> Result<(serde_json::Map<String
             return Err(Error::invalid(format!("mesh.faces[{f}, {c}]"), format!("vertex {} does not exist ({n} vertices)", face[c])));
         }
     }
+    Ok(())
+}
+
+/// The parts to write: the character's own, or one covering the mesh.
+fn parts_of(character: &Character) -> Result<Vec<Part>> {
+    if character.parts.is_empty() {
+        return Ok(vec![Part::whole(&character.name, &character.mesh)]);
+    }
+    character.validate_parts()?;
+    Ok(character.parts.clone())
+}
+
+/// POSITION, NORMAL, TEXCOORD_0 (V flipped back to glTF's top-left origin), COLOR_0 and
+/// indices of one part: the vertices `part.vertices`, its faces rebased onto them.
+fn primitive_attributes(bin: &mut Bin, mesh: &Mesh, part: &Part) -> (serde_json::Map<String, Value>, usize) {
+    let vr = part.vertices.clone();
+    let n = vr.len();
     let mut attrs = serde_json::Map::new();
-    attrs.insert("POSITION".into(), json!(bin.floats(&vec3s(&mesh.positions), "VEC3", 3, Some(ARRAY_BUFFER), true)));
-    if mesh.normals.len() == n {
+    attrs.insert("POSITION".into(), json!(bin.floats(&vec3s(&mesh.positions[vr.clone()]), "VEC3", 3, Some(ARRAY_BUFFER), true)));
+    if mesh.normals.len() == mesh.positions.len() {
         // glTF requires unit normals; renormalise in f32 and replace degenerate ones.
-        let normals: Vec<Vec3> = mesh.normals.iter().map(|v| if v.is_finite() && v.length_squared() > 1e-12 { v.normalize() } else { Vec3::Y }).collect();
+        let normals: Vec<Vec3> = mesh.normals[vr.clone()].iter().map(|v| if v.is_finite() && v.length_squared() > 1e-12 { v.normalize() } else { Vec3::Y }).collect();
         attrs.insert("NORMAL".into(), json!(bin.floats(&vec3s(&normals), "VEC3", 3, Some(ARRAY_BUFFER), false)));
     }
-    if let Some(uvs) = mesh.uvs.as_ref().filter(|u| u.len() == n) {
-        let flat: Vec<f32> = uvs.iter().flat_map(|t| [t.x, 1.0 - t.y]).collect();
+    if let Some(uvs) = mesh.uvs.as_ref().filter(|u| u.len() == mesh.positions.len()) {
+        let flat: Vec<f32> = uvs[vr.clone()].iter().flat_map(|t| [t.x, 1.0 - t.y]).collect();
         if flat.iter().all(|x| x.is_finite()) {
             attrs.insert("TEXCOORD_0".into(), json!(bin.floats(&flat, "VEC2", 2, Some(ARRAY_BUFFER), false)));
         }
     }
-    let idx: Vec<u8> = mesh.faces.iter().flatten().flat_map(|i| i.to_le_bytes()).collect();
-    let indices = bin.accessor(&idx, UNSIGNED_INT, "SCALAR", mesh.faces.len() * 3, Some(ELEMENT_ARRAY_BUFFER), None);
-    Ok((attrs, indices))
+    if let Some(colors) = mesh.colors.as_ref().filter(|c| c.len() == mesh.positions.len()) {
+        let flat: Vec<f32> = colors[vr.clone()].iter().flat_map(|c| c.clamp(glam::Vec4::ZERO, glam::Vec4::ONE).to_array()).collect();
+        if flat.iter().all(|x| x.is_finite()) {
+            attrs.insert("COLOR_0".into(), json!(bin.floats(&flat, "VEC4", 4, Some(ARRAY_BUFFER), false)));
+        }
+    }
+    let base = vr.start as u32;
+    let idx: Vec<u8> = mesh.faces[part.faces.clone()].iter().flatten().flat_map(|i| (i - base).to_le_bytes()).collect();
+    let indices = bin.accessor(&idx, UNSIGNED_INT, "SCALAR", part.faces.len() * 3, Some(ELEMENT_ARRAY_BUFFER), None);
+    debug_assert!(n > 0 || part.faces.is_empty());
+    (attrs, indices)
+}
+
+/// The primitive JSON of a part: attributes, indices, material.
+fn primitive(attrs: serde_json::Map<String, Value>, indices: usize, part: &Part) -> Value {
+    let mut p = json!({"attributes": attrs, "indices": indices, "mode": 4});
+    if let Some(m) = part.material {
+        p["material"] = json!(m);
+    }
+    p
+}
+
+/// Materials, textures, samplers and images (embedded in the binary chunk) as glTF JSON,
+/// added to `root`. Texture slots read TEXCOORD_0, the one UV set written.
+fn write_shading(bin: &mut Bin, shading: &Shading, root: &mut Value) -> Result<()> {
+    shading.validate()?;
+    if shading.materials.is_empty() {
+        return Ok(());
+    }
+    let images: Vec<Value> = shading.images.iter().map(|im| json!({"name": im.name, "mimeType": im.mime_type, "bufferView": bin.view(&im.bytes)})).collect();
+    let mut samplers: Vec<Sampler> = Vec::new();
+    let mut textures = Vec::new();
+    for t in &shading.textures {
+        let s = samplers.iter().position(|x| *x == t.sampler).unwrap_or_else(|| {
+            samplers.push(t.sampler);
+            samplers.len() - 1
+        });
+        let mut tex = json!({"source": t.image, "sampler": s});
+        if !t.name.is_empty() {
+            tex["name"] = json!(t.name);
+        }
+        textures.push(tex);
+    }
+    let samplers: Vec<Value> = samplers
+        .iter()
+        .map(|s| {
+            let mut v = json!({"wrapS": s.wrap_s, "wrapT": s.wrap_t});
+            if let Some(f) = s.mag_filter {
+                v["magFilter"] = json!(f);
+            }
+            if let Some(f) = s.min_filter {
+                v["minFilter"] = json!(f);
+            }
+            v
+        })
+        .collect();
+    let slot = |s: &TextureSlot| json!({"index": s.texture, "texCoord": 0});
+    let mut unlit = false;
+    let materials: Vec<Value> = shading
+        .materials
+        .iter()
+        .map(|m| {
+            let mut pbr = json!({"baseColorFactor": m.base_color, "metallicFactor": m.metallic, "roughnessFactor": m.roughness});
+            if let Some(t) = &m.base_color_texture {
+                pbr["baseColorTexture"] = slot(t);
+            }
+            if let Some(t) = &m.metallic_roughness_texture {
+                pbr["metallicRoughnessTexture"] = slot(t);
+            }
+            let mut v = json!({"name": m.name, "pbrMetallicRoughness": pbr, "doubleSided": m.double_sided});
+            if m.emissive != [0.0; 3] {
+                v["emissiveFactor"] = json!(m.emissive);
+            }
+            if let Some(t) = &m.normal_texture {
+                v["normalTexture"] = json!({"index": t.texture, "texCoord": 0, "scale": t.strength});
+            }
+            if let Some(t) = &m.occlusion_texture {
+                v["occlusionTexture"] = json!({"index": t.texture, "texCoord": 0, "strength": t.strength});
+            }
+            if let Some(t) = &m.emissive_texture {
+                v["emissiveTexture"] = slot(t);
+            }
+            match m.alpha_mode {
+                AlphaMode::Opaque => {}
+                AlphaMode::Mask => {
+                    v["alphaMode"] = json!("MASK");
+                    v["alphaCutoff"] = json!(m.alpha_cutoff);
+                }
+                AlphaMode::Blend => v["alphaMode"] = json!("BLEND"),
+            }
+            if m.unlit {
+                v["extensions"] = json!({"KHR_materials_unlit": {}});
+                unlit = true;
+            }
+            v
+        })
+        .collect();
+    root["materials"] = json!(materials);
+    if !textures.is_empty() {
+        root["textures"] = json!(textures);
+        root["samplers"] = json!(samplers);
+    }
+    if !images.is_empty() {
+        root["images"] = json!(images);
+    }
+    if unlit {
+        root["extensionsUsed"] = json!(["KHR_materials_unlit"]);
+    }
+    Ok(())
 }
 
 /// JOINTS_s/WEIGHTS_s for `ceil(k/4)` sets, weights renormalised so their f32 sum is 1.
-fn weight_attributes(bin: &mut Bin, w: &Weights, n: usize, num_joints: usize, attrs: &mut serde_json::Map<String, Value>) -> Result<()> {
-    w.validate(num_joints)?;
-    if w.num_vertices() != n {
-        return Err(Error::invalid("weights", format!("{} vertices of weights for a mesh of {n}", w.num_vertices())));
-    }
-    if num_joints > u16::MAX as usize {
-        return Err(Error::invalid("skeleton", format!("{num_joints} joints: glTF joint indices are written as unsigned short")));
-    }
+/// `vertices` is the part's range of the mesh; `w` was checked against the mesh and skeleton.
+fn weight_attributes(bin: &mut Bin, w: &Weights, vertices: std::ops::Range<usize>, attrs: &mut serde_json::Map<String, Value>) -> Result<()> {
+    let n = vertices.len();
     let sets = w.k.div_ceil(4);
     let mut joints = vec![vec![0u16; n * 4]; sets];
     let mut values = vec![vec![0f32; n * 4]; sets];
-    for v in 0..n {
-        let (ji, wv) = w.vertex(v);
+    for (v, mesh_vertex) in vertices.enumerate() {
+        let (ji, wv) = w.vertex(mesh_vertex);
         let sum: f32 = wv.iter().sum();
         if !(sum > 0.0) {
-            return Err(Error::invalid(format!("weights[{v}]"), "weights sum to zero"));
+            return Err(Error::invalid(format!("weights[{mesh_vertex}]"), "weights sum to zero"));
         }
         let mut slots: Vec<(u16, f32)> = ji.iter().zip(wv).filter(|p| *p.1 > 0.0).map(|(&j, &x)| (j as u16, x / sum)).collect();
         slots.sort_by(|a, b| b.1.total_cmp(&a.1));
@@ -182,12 +311,32 @@ pub fn write_glb(path: impl AsRef<Path>, character: &Character, weights: Option<
     let skel = &character.skeleton;
     let nj = skel.len();
     skel.validate()?;
-    let mut bin = Bin::default();
-    let (mut attrs, indices) = mesh_attributes(&mut bin, &character.mesh)?;
+    check_mesh(&character.mesh)?;
+    let parts = parts_of(character)?;
     let weights = weights.or(character.weights.as_ref());
     let skinned = weights.is_some() && nj > 0;
     if let (Some(w), true) = (weights, skinned) {
-        weight_attributes(&mut bin, w, character.mesh.positions.len(), nj, &mut attrs)?;
+        w.validate(nj)?;
+        if w.num_vertices() != character.mesh.positions.len() {
+            return Err(Error::invalid("weights", format!("{} vertices of weights for a mesh of {}", w.num_vertices(), character.mesh.positions.len())));
+        }
+        if nj > u16::MAX as usize {
+            return Err(Error::invalid("skeleton", format!("{nj} joints: glTF joint indices are written as unsigned short")));
+        }
+    }
+    let mut bin = Bin::default();
+    // Skinned and rigid parts share the skinned mesh; static parts (and everything, without
+    // a skin) go to a mesh node of their own that no joint moves.
+    let (mut moving, mut still) = (Vec::new(), Vec::new());
+    for part in parts.iter().filter(|p| !p.faces.is_empty()) {
+        let (mut attrs, indices) = primitive_attributes(&mut bin, &character.mesh, part);
+        match (weights, skinned && part.kind != PartKind::Static) {
+            (Some(w), true) => {
+                weight_attributes(&mut bin, w, part.vertices.clone(), &mut attrs)?;
+                moving.push(primitive(attrs, indices, part));
+            }
+            _ => still.push(primitive(attrs, indices, part)),
+        }
     }
     let mut nodes = Vec::with_capacity(nj + 1);
     let mut rest_trs = Vec::with_capacity(nj);
@@ -206,10 +355,21 @@ pub fn write_glb(path: impl AsRef<Path>, character: &Character, weights: Option<
         }
         nodes.push(node);
     }
-    let mut mesh_node = json!({"name": character.name, "mesh": 0});
     let mut root = json!({});
-    if skinned {
-        mesh_node["skin"] = json!(0);
+    let mut meshes = Vec::new();
+    let mut scene_nodes: Vec<usize> = (0..nj).filter(|&j| skel.parents[j].is_none()).collect();
+    if !moving.is_empty() {
+        meshes.push(json!({"name": character.name, "primitives": moving}));
+        nodes.push(json!({"name": character.name, "mesh": meshes.len() - 1, "skin": 0}));
+        scene_nodes.push(nodes.len() - 1);
+    }
+    if !still.is_empty() {
+        let name = if moving.is_empty() { character.name.clone() } else { format!("{} (static)", character.name) };
+        meshes.push(json!({"name": name, "primitives": still}));
+        nodes.push(json!({"name": name, "mesh": meshes.len() - 1}));
+        scene_nodes.push(nodes.len() - 1);
+    }
+    if !moving.is_empty() {
         if character.inverse_bind.len() != nj {
             return Err(Error::invalid("character.inverse_bind", format!("{} matrices for {nj} joints", character.inverse_bind.len())));
         }
@@ -226,9 +386,7 @@ pub fn write_glb(path: impl AsRef<Path>, character: &Character, weights: Option<
         }
         root["skins"] = json!([skin]);
     }
-    nodes.push(mesh_node);
-    let mut scene_nodes: Vec<usize> = (0..nj).filter(|&j| skel.parents[j].is_none()).collect();
-    scene_nodes.push(nj);
+    write_shading(&mut bin, &character.shading, &mut root)?;
     if let Some(m) = animation {
         root["animations"] = json!([skeletal_animation(&mut bin, m, character, &rest_trs)?]);
     }
@@ -236,7 +394,7 @@ pub fn write_glb(path: impl AsRef<Path>, character: &Character, weights: Option<
     root["scene"] = json!(0);
     root["scenes"] = json!([{"nodes": scene_nodes}]);
     root["nodes"] = json!(nodes);
-    root["meshes"] = json!([{"name": character.name, "primitives": [{"attributes": attrs, "indices": indices, "mode": 4}]}]);
+    root["meshes"] = json!(meshes);
     finish(path.as_ref(), root, bin)
 }
 
@@ -303,11 +461,13 @@ fn skeletal_animation(bin: &mut Bin, m: &Motion, character: &Character, rest: &[
     Ok(json!({"name": "motion", "samplers": samplers, "channels": channels}))
 }
 
-/// Writes a baked vertex animation as GLB: `mesh` is the base (its faces, normals, UVs), each
-/// of the `F` frames in `frames` (`[F·n]` frame-major positions) becomes a morph target of
-/// offsets from `mesh.positions`, and a weights animation shows target `f` alone at time
-/// `f / fps` (LINEAR in between). Meant for short clips: refused above [`MAX_MORPH_BYTES`].
-pub fn write_glb_morph(path: impl AsRef<Path>, mesh: &Mesh, frames: &[Vec3], fps: f64) -> Result<()> {
+/// Writes a baked vertex animation as GLB: `character.mesh` is the base (its faces, normals,
+/// UVs; one primitive per part with the part's material), each of the `F` frames in `frames`
+/// (`[F·n]` frame-major positions) becomes a morph target of offsets from the base
+/// positions, and a weights animation shows target `f` alone at time `f / fps` (LINEAR in
+/// between). Meant for short clips: refused above [`MAX_MORPH_BYTES`].
+pub fn write_glb_morph(path: impl AsRef<Path>, character: &Character, frames: &[Vec3], fps: f64) -> Result<()> {
+    let mesh = &character.mesh;
     let n = mesh.positions.len();
     if n == 0 || !frames.len().is_multiple_of(n) || frames.is_empty() {
         return Err(Error::invalid("frames", format!("{} positions do not form frames of {n} vertices", frames.len())));
@@ -322,12 +482,21 @@ pub fn write_glb_morph(path: impl AsRef<Path>, mesh: &Mesh, frames: &[Vec3], fps
     if let Some(i) = frames.iter().position(|p| !p.is_finite()) {
         return Err(Error::invalid(format!("frames[{}, {}]", i / n, i % n), "is not finite"));
     }
+    check_mesh(mesh)?;
+    let parts = parts_of(character)?;
     let mut bin = Bin::default();
-    let (attrs, indices) = mesh_attributes(&mut bin, mesh)?;
-    let mut targets = Vec::with_capacity(num_frames);
-    for f in 0..num_frames {
-        let deltas: Vec<Vec3> = frames[f * n..(f + 1) * n].iter().zip(&mesh.positions).map(|(p, b)| *p - *b).collect();
-        targets.push(json!({"POSITION": bin.floats(&vec3s(&deltas), "VEC3", 3, Some(ARRAY_BUFFER), true)}));
+    let mut primitives = Vec::new();
+    for part in parts.iter().filter(|p| !p.faces.is_empty()) {
+        let (attrs, indices) = primitive_attributes(&mut bin, mesh, part);
+        let mut targets = Vec::with_capacity(num_frames);
+        for f in 0..num_frames {
+            let frame = &frames[f * n..(f + 1) * n];
+            let deltas: Vec<Vec3> = part.vertices.clone().map(|v| frame[v] - mesh.positions[v]).collect();
+            targets.push(json!({"POSITION": bin.floats(&vec3s(&deltas), "VEC3", 3, Some(ARRAY_BUFFER), true)}));
+        }
+        let mut p = primitive(attrs, indices, part);
+        p["targets"] = json!(targets);
+        primitives.push(p);
     }
     let times: Vec<f32> = (0..num_frames).map(|f| (f as f64 / fps) as f32).collect();
     let input = bin.floats(&times, "SCALAR", 1, None, true);
@@ -336,14 +505,14 @@ pub fn write_glb_morph(path: impl AsRef<Path>, mesh: &Mesh, frames: &[Vec3], fps
         weights[f * num_frames + f] = 1.0;
     }
     let output = bin.floats(&weights, "SCALAR", 1, None, false);
-    let root = json!({
+    let mut root = json!({
         "asset": {"version": "2.0", "generator": "dermis"},
         "scene": 0,
         "scenes": [{"nodes": [0]}],
         "nodes": [{"name": "baked", "mesh": 0}],
         "meshes": [{
             "name": "baked",
-            "primitives": [{"attributes": attrs, "indices": indices, "mode": 4, "targets": targets}],
+            "primitives": primitives,
             "weights": vec![0.0f32; num_frames],
         }],
         "animations": [{
@@ -352,6 +521,7 @@ pub fn write_glb_morph(path: impl AsRef<Path>, mesh: &Mesh, frames: &[Vec3], fps
             "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}],
         }],
     });
+    write_shading(&mut bin, &character.shading, &mut root)?;
     finish(path.as_ref(), root, bin)
 }
 
