@@ -1,5 +1,17 @@
 //! Animation channels (translation, rotation, scale; LINEAR, STEP, CUBICSPLINE) sampled into
-//! [`Motion`]s on the skin's skeleton at the animation's key rate.
+//! [`Motion`]s on the skin's skeleton, at the clip's own key times or resampled at a rate.
+//!
+//! Interpolation follows the glTF 2.0 specification (Appendix C):
+//!
+//! * STEP holds key `k` on `[t_k, t_{k+1})`;
+//! * LINEAR lerps translations and scales, and slerps rotations (keys normalised first, the
+//!   short way round);
+//! * CUBICSPLINE is the cubic Hermite spline through the values with the stored tangents
+//!   scaled by the key interval `t_{k+1} - t_k`: `p(u) = (2u³-3u²+1)·v_k + (u³-2u²+u)·Δt·b_k
+//!   + (-2u³+3u²)·v_{k+1} + (u³-u²)·Δt·a_{k+1}`, `b_k` key `k`'s out-tangent and `a_{k+1}`
+//!   key `k+1`'s in-tangent; a rotation is normalised after the spline.
+//!
+//! Before the first key and after the last, a channel holds its end value.
 
 use std::collections::HashMap;
 
@@ -24,8 +36,18 @@ struct Track {
 }
 
 impl Track {
-    /// Value at time `t`, clamped to the first and last keys.
+    /// Value at time `t`, clamped to the first and last keys; a rotation comes out normalised.
     fn sample(&self, t: f64, out: &mut [f64]) {
+        self.sample_raw(t, out);
+        if self.width == 4 {
+            let q = DQuat::from_array([out[0], out[1], out[2], out[3]]);
+            let n = q.length();
+            let q = if n > 1e-300 { q / n } else { DQuat::IDENTITY };
+            out[..4].copy_from_slice(&q.to_array());
+        }
+    }
+
+    fn sample_raw(&self, t: f64, out: &mut [f64]) {
         let w = self.width;
         let cubic = self.interpolation == Interpolation::CubicSpline;
         let value = |k: usize, c: usize| if cubic { self.values[(3 * k + 1) * w + c] } else { self.values[k * w + c] };
@@ -68,14 +90,36 @@ impl Track {
     }
 }
 
-/// Samples one animation on the skeleton, or `None` when it moves no node the skeleton uses.
-pub(super) fn sample_animation(
-    ctx: &Ctx,
-    anim: &gltf::Animation,
-    rest: &[DMat4],
-    joints: &[JointNode],
-    skeleton: &Skeleton,
-) -> Result<Option<Motion>> {
+
+/// Relative tolerance under which two key times are one frame: `|a - b| <= TIME_EPS · max(1, |a|)`.
+const TIME_EPS: f64 = 1e-9;
+
+/// Samples one animation on the skeleton, or `None` when it moves no node the skeleton uses
+/// (a node folded into a joint counts: see `JointNode::folded`).
+///
+/// * `fps = None` keeps the clip's keys: one frame at each time of the sorted union of the key
+///   times of every channel on those nodes (times closer than `1e-9` relative are one), each
+///   channel evaluated there by its own interpolation. The motion is keyed
+///   ([`Motion::times`] `Some(union)`, so its [`Motion::duration`] is the last key time, even
+///   when the keys happen to be uniform) and its `fps` is the nominal rate
+///   `1 / median key interval` (snapped to a whole number when within 0.1%).
+/// * `fps = Some(r)` resamples exactly from the channels at `t_i = t_0 + i / r`,
+///   `i = 0 ..= floor((t_last - t_0)·r + 1e-9)`; when `t_last` falls between two samples it is
+///   added as a final frame, so the motion still ends on the clip's last pose. The motion has
+///   `fps = r` and `times = None` when the grid starts at 0 and ends on `t_last` (frame `i` at
+///   `i / r`), else `Some(grid)`.
+///
+/// # Errors
+/// A channel without keys, key times that do not increase, non-finite keys, an output count
+/// that does not match the input, a rate that is not positive and finite, or a clip that would
+/// expand to more than `MAX_FRAME_VALUES / 16` joint transforms.
+pub(super) fn sample_animation(ctx: &Ctx, anim: &gltf::Animation, rest: &[DMat4], joints: &[JointNode], skeleton: &Skeleton, fps: Option<f64>) -> Result<Option<Motion>> {
+    let here = format!("/animations/{}", anim.index());
+    if let Some(r) = fps {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(ctx.err(&here, format!("animations[{}]: {r} is not a positive frame rate", anim.index())));
+        }
+    }
     // Per node: translation, rotation, scale tracks.
     let mut tracks: HashMap<usize, [Option<Track>; 3]> = HashMap::new();
     for ch in anim.channels() {
@@ -114,28 +158,56 @@ pub(super) fn sample_animation(
     if tracks.is_empty() {
         return Ok(None);
     }
-    let all_times: Vec<&Vec<f64>> = tracks.values().flat_map(|t| t.iter().flatten().map(|t| &t.times)).collect();
-    let t0 = all_times.iter().map(|t| t[0]).fold(f64::INFINITY, f64::min);
-    let t1 = all_times.iter().map(|t| *t.last().unwrap()).fold(f64::NEG_INFINITY, f64::max);
-    let mut deltas: Vec<f64> = all_times.iter().flat_map(|t| t.windows(2).map(|w| w[1] - w[0])).filter(|d| *d > 1e-9).collect();
-    let fps = if deltas.is_empty() {
-        30.0
-    } else {
-        deltas.sort_by(f64::total_cmp);
-        let raw = 1.0 / deltas[deltas.len() / 2];
-        if (raw - raw.round()).abs() < 1e-3 * raw { raw.round() } else { raw }
-    };
-    let frames_f = ((t1 - t0) * fps).round() + 1.0;
     let nj = joints.len();
-    if !(frames_f.is_finite() && frames_f * nj as f64 <= MAX_FRAME_VALUES as f64 / 16.0) {
-        return Err(ctx.err(format!("/animations/{}", anim.index()), format!("animations[{}]: {frames_f} frames at {fps} fps is too long to sample", anim.index())));
+    let limit = (MAX_FRAME_VALUES / 16) as f64;
+    let too_long = |frames: f64, how: String| ctx.err(&here, format!("animations[{}]: {frames} frames {how} is too long to sample", anim.index()));
+
+    // Every key time of the skeleton's channels, sorted, near-duplicates merged.
+    let total_keys: usize = tracks.values().flat_map(|t| t.iter().flatten().map(|t| t.times.len())).sum();
+    if total_keys as f64 * nj as f64 > limit * 4.0 {
+        return Err(too_long(total_keys as f64, "of keys".into()));
     }
-    let frames = frames_f as usize;
-    let mut local = Vec::with_capacity(frames * nj);
+    let mut keys: Vec<f64> = tracks.values().flat_map(|t| t.iter().flatten().flat_map(|t| t.times.iter().copied())).collect();
+    keys.sort_by(f64::total_cmp);
+    let keys = dedupe_times(&keys);
+    let (t0, t_last) = (keys[0], keys[keys.len() - 1]);
+    let nominal = {
+        let mut deltas: Vec<f64> = keys.windows(2).map(|w| w[1] - w[0]).collect();
+        if deltas.is_empty() {
+            30.0
+        } else {
+            deltas.sort_by(f64::total_cmp);
+            let raw = 1.0 / deltas[deltas.len() / 2];
+            if (raw - raw.round()).abs() < 1e-3 * raw { raw.round() } else { raw }
+        }
+    };
+
+    let (frame_times, rate, keyed) = match fps {
+        None => {
+            if keys.len() as f64 * nj as f64 > limit {
+                return Err(too_long(keys.len() as f64, "(one per key time)".into()));
+            }
+            (keys, nominal, true)
+        }
+        Some(r) => {
+            let last_i = ((t_last - t0) * r + 1e-9).floor();
+            if !(last_i.is_finite() && (last_i + 2.0) * nj as f64 <= limit) {
+                return Err(too_long(last_i + 1.0, format!("at {r} fps")));
+            }
+            let mut grid: Vec<f64> = (0..=last_i as usize).map(|i| t0 + i as f64 / r).collect();
+            let end = grid[grid.len() - 1];
+            let on_grid = (t_last - end).abs() <= TIME_EPS * t_last.abs().max(1.0);
+            if !on_grid {
+                grid.push(t_last);
+            }
+            (grid, r, !(on_grid && t0 == 0.0))
+        }
+    };
+
+    let mut local = Vec::with_capacity(frame_times.len() * nj);
     let mut node_local: HashMap<usize, DMat4> = HashMap::new();
     let mut buf = [0.0f64; 4];
-    for f in 0..frames {
-        let t = t0 + f as f64 / fps;
+    for &t in &frame_times {
         for (&n, trk) in &tracks {
             let (mut s, mut r, mut tr) = rest[n].to_scale_rotation_translation();
             if let Some(k) = &trk[0] {
@@ -157,5 +229,62 @@ pub(super) fn sample_animation(
             local.push(m);
         }
     }
-    Ok(Some(Motion { skeleton: skeleton.clone(), fps, local, times: None }))
+    let times = keyed.then_some(frame_times);
+    Ok(Some(Motion { skeleton: skeleton.clone(), fps: rate, local, times }))
+}
+
+/// Sorted times with the near-duplicates (within [`TIME_EPS`] relative) merged into the first.
+fn dedupe_times(sorted: &[f64]) -> Vec<f64> {
+    let mut out: Vec<f64> = Vec::with_capacity(sorted.len());
+    for &t in sorted {
+        match out.last() {
+            Some(&p) if t - p <= TIME_EPS * p.abs().max(1.0) => {}
+            _ => out.push(t),
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn track(times: &[f64], values: &[f64], width: usize, interpolation: Interpolation) -> Track {
+        Track { times: times.to_vec(), values: values.to_vec(), width, interpolation }
+    }
+
+    #[test]
+    fn step_holds_the_previous_key() {
+        let t = track(&[0.0, 1.0, 2.0], &[0., 0., 0., 1., 1., 1., 2., 2., 2.], 3, Interpolation::Step);
+        let mut out = [0.0; 4];
+        for (at, want) in [(-1.0, 0.0), (0.0, 0.0), (0.999, 0.0), (1.0, 1.0), (1.5, 1.0), (2.0, 2.0), (3.0, 2.0)] {
+            t.sample(at, &mut out);
+            assert_eq!(out[0], want, "t = {at}");
+        }
+    }
+
+    #[test]
+    fn cubic_spline_scales_tangents_by_the_interval_and_normalises_rotations() {
+        // Keys at 0 and 2: values 0 and 1, out-tangent of key 0 = 1, in-tangent of key 1 = 0.
+        // p(u) = (-2u³+3u²) + (u³-2u²+u)·2·1 at u = 0.5: 0.5 + 0.25 = 0.75.
+        let v = [9., 9., 9., 0., 0., 0., 1., 1., 1., 0., 0., 0., 1., 1., 1., 9., 9., 9.];
+        let t = track(&[0.0, 2.0], &v, 3, Interpolation::CubicSpline);
+        let mut out = [0.0; 4];
+        t.sample(1.0, &mut out);
+        assert!((out[0] - 0.75).abs() < 1e-15, "{}", out[0]);
+        // A rotation spline between two unit keys leaves the sphere mid-way: normalised.
+        let (a, b) = (DQuat::IDENTITY, DQuat::from_rotation_y(1.5));
+        let mut v = vec![0.0; 24];
+        v[4..8].copy_from_slice(&a.to_array());
+        v[16..20].copy_from_slice(&b.to_array());
+        let t = track(&[0.0, 1.0], &v, 4, Interpolation::CubicSpline);
+        t.sample(0.5, &mut out);
+        let q = DQuat::from_array(out);
+        assert!((q.length() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn near_duplicate_times_merge() {
+        assert_eq!(dedupe_times(&[0.0, 1e-12, 0.5, 0.5 + 1e-11, 1.0]), vec![0.0, 0.5, 1.0]);
+    }
 }

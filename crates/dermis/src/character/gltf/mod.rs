@@ -31,8 +31,8 @@
 //! * **UVs**: TEXCOORD_0 with V flipped to OBJ's convention (origin bottom-left);
 //! * **animations**: each one's translation/rotation/scale channels (LINEAR, STEP, CUBICSPLINE;
 //!   morph-weight channels are ignored) sampled into a [`Motion`] on the character's skeleton at
-//!   the animation's key rate (`fps = 1 / median key interval`, snapped to a whole number
-//!   when within 0.1%), from its first key to its last.
+//!   the clip's own key times (the union of its channels' keys: [`Motion::times`]; `fps` is
+//!   the nominal `1 / median key interval`), or resampled exactly at a rate ([`read_gltf_at`]).
 
 
 //!
@@ -102,6 +102,20 @@ pub fn read_gltf(path: impl AsRef<Path>) -> Result<Scene> {
 /// Reads glTF from memory. `folder` is where external buffers are looked up (`None` refuses
 /// them); `file` names the source in errors.
 pub fn read_gltf_bytes(bytes: &[u8], folder: Option<&Path>, file: &str, name: &str) -> Result<Scene> {
+    read_scene(bytes, folder, file, name, None)
+}
+
+/// Reads a `.gltf` or `.glb` file with its animations resampled exactly at `fps` (`None`:
+/// each clip keeps its own key times; see `animation::sample_animation`).
+pub fn read_gltf_at(path: impl AsRef<Path>, fps: Option<f64>) -> Result<Scene> {
+    let path = path.as_ref();
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let folder = path.parent().unwrap_or(Path::new("."));
+    let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "gltf".into());
+    read_scene(&bytes, Some(folder), &path.display().to_string(), &name, fps)
+}
+
+fn read_scene(bytes: &[u8], folder: Option<&Path>, file: &str, name: &str, fps: Option<f64>) -> Result<Scene> {
     // Our reference checks first: the crate's own validation indexes arrays unchecked.
     let gltf = gltf::Gltf::from_slice_without_validation(bytes).map_err(|e| gltf_error(file, e))?;
     check_references(gltf.document.as_json(), file)?;
@@ -127,7 +141,7 @@ pub fn read_gltf_bytes(bytes: &[u8], folder: Option<&Path>, file: &str, name: &s
     let mut animations = Vec::new();
     if !joint_nodes.is_empty() {
         for anim in doc.animations() {
-            let motion = sample_animation(&ctx, &anim, &rest, &joint_nodes, &character.skeleton)?;
+            let motion = sample_animation(&ctx, &anim, &rest, &joint_nodes, &character.skeleton, fps)?;
             if let Some(motion) = motion {
                 let name = anim.name().map(str::to_string).unwrap_or_else(|| format!("animation{}", anim.index()));
                 animations.push(Animation { name, motion });
