@@ -13,6 +13,7 @@
 //! | Wavefront OBJ | first statement (after `#` comments) `v`, `vt`, `vn`, `f`, `o`, `g`, `s`, `mtllib`, `usemtl`, ...; or a comment-only head and the extension `.obj` | [`read_obj`] (mesh only) |
 //! | MakeHuman rig | an OBJ with exactly one `*.mhskel` in its folder (or [`CharacterOptions::skeleton`]); or a `.mhskel` (JSON) given directly, its `base.obj` beside it | [`load_makehuman`](crate::character::load_makehuman) |
 //! | BVH | first token `HIERARCHY` | [`read_bvh`] |
+//! | glTF animation (`.glb`, `.vrm`, `.gltf`) | as for a character: the magic `glTF` or a first byte `{` | [`read_gltf_at`]: one clip, [`MotionOptions::animation`] |
 //! | Acclaim ASF | first keyword (after `#` comments) `:version`, `:name`, `:units`, `:documentation`, `:root`, `:bonedata` or `:hierarchy` | [`read_acclaim`], with its AMC |
 //! | Acclaim AMC | first keyword `:FULLY-SPECIFIED`, `:DEGREES` or `:RADIANS`, or a frame number | [`read_acclaim`], with its ASF |
 //!
@@ -28,7 +29,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::character::{read_gltf, read_obj, Animation, Character, Scene};
+use crate::character::{read_gltf, read_gltf_at, read_obj, Animation, Character, Scene};
 use crate::error::{Error, Result};
 use crate::motion::asf::Asf;
 use crate::motion::{acclaim_to_bvh, read_acclaim, read_bvh, AcclaimOptions, BvhLayout, Motion};
@@ -96,11 +97,17 @@ impl LoadedCharacter {
 }
 
 /// How [`load_motion`] reads its files.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct MotionOptions {
-    /// Frame rate. `None`: BVH's `1 / Frame Time`, or [`ACCLAIM_DEFAULT_FPS`] for Acclaim
-    /// (AMC stores none). A value given overrides both; it must be positive and finite.
+    /// Frame rate. `None`: BVH's `1 / Frame Time`, [`ACCLAIM_DEFAULT_FPS`] for Acclaim (AMC
+    /// stores none), and a glTF clip's own key times. A value given overrides the BVH and
+    /// Acclaim rates, and resamples a glTF clip exactly at that rate (its channels evaluated
+    /// at `t_0 + i / fps`, and at its last key; see [`read_gltf_at`]); it must be positive and
+    /// finite.
     pub fps: Option<f64>,
+    /// glTF only: the name of the clip to load. `None`: the file's first clip (a warning names
+    /// the others).
+    pub animation: Option<String>,
     /// Acclaim only: convert lengths to metres, `metres = value · 0.0254 / length_scale` (the
     /// CMU convention). BVH lengths stay in file units. Default false.
     pub to_metres: bool,
@@ -113,6 +120,8 @@ pub enum MotionFormat {
     Bvh,
     /// An Acclaim ASF skeleton with its AMC motion.
     Acclaim,
+    /// One animation of a glTF file (`.gltf`, `.glb`, `.vrm`), on the file's skeleton.
+    Gltf,
 }
 
 /// What [`load_motion`] returns.
@@ -123,7 +132,8 @@ pub struct LoadedMotion {
     /// The format the bytes showed.
     pub format: MotionFormat,
     /// How to write the motion back as BVH: the file's own channels for BVH, the layout of
-    /// [`acclaim_to_bvh`] (identical joint positions) for Acclaim.
+    /// [`acclaim_to_bvh`] (identical joint positions) for Acclaim, [`BvhLayout::default_for`]
+    /// for glTF.
     pub layout: BvhLayout,
     /// Oddities that did not stop the readers (skipped sections, data after the last frame).
     pub warnings: Vec<String>,
@@ -191,14 +201,22 @@ fn obj_or_rig(path: &Path, options: &CharacterOptions) -> Result<LoadedCharacter
     }
 }
 
-/// Loads a motion: one BVH file, or an Acclaim ASF skeleton and AMC motion in either order
-/// (see the [module documentation](self) for how each is recognised).
+/// Loads a motion: one BVH file, an Acclaim ASF skeleton and AMC motion in either order, or
+/// one clip of a glTF file (`.gltf`, `.glb`, `.vrm`; a file with a skeleton and no mesh is
+/// fine) on the file's skeleton (see the [module documentation](self) for how each is
+/// recognised).
+///
+/// A glTF clip is the one named [`MotionOptions::animation`], else the file's first (a
+/// warning in [`LoadedMotion::warnings`] names the others). It keeps its own key times
+/// ([`Motion::times`]) unless [`MotionOptions::fps`] asks for a rate.
 ///
 /// # Errors
 /// [`Error::Invalid`] for no file, more than two, an ASF or AMC alone, a pair that is not one
-/// ASF and one AMC, or an `fps` that is not a positive finite number; [`Error::Io`]
-/// (`NotFound`) for a missing file; [`Error::Parse`] for content that is not a motion (the
-/// message shows the first bytes) and for the readers' own `file:line` errors.
+/// ASF and one AMC, an `fps` that is not a positive finite number, an `animation` given for a
+/// file that is not glTF, or a glTF file without the named clip (the message lists the
+/// clips) or without any clip on its skeleton; [`Error::Io`] (`NotFound`) for a missing file;
+/// [`Error::Parse`] for content that is not a motion (the message shows the first bytes) and
+/// for the readers' own `file:line` errors.
 pub fn load_motion<P: AsRef<Path>>(paths: &[P], options: &MotionOptions) -> Result<LoadedMotion> {
     if let Some(fps) = options.fps {
         if !(fps.is_finite() && fps > 0.0) {
@@ -217,7 +235,15 @@ pub fn load_motion<P: AsRef<Path>>(paths: &[P], options: &MotionOptions) -> Resu
         require_file(p, "motion")?;
     }
     let kinds: Vec<Content> = paths.iter().map(|p| motion_kind(p)).collect::<Result<_>>()?;
+    if options.animation.is_some() && !matches!(kinds.as_slice(), [Content::Glb | Content::Json]) {
+        return Err(Error::invalid("animation", "names a glTF clip: give one .gltf, .glb or .vrm file"));
+    }
     match (paths.as_slice(), kinds.as_slice()) {
+        ([gltf], [Content::Glb | Content::Json]) => gltf_motion(gltf, options),
+        (_, [Content::Glb | Content::Json, _] | [_, Content::Glb | Content::Json]) => Err(Error::invalid(
+            "load_motion",
+            "a glTF motion is one file: give the .gltf, .glb or .vrm alone",
+        )),
         ([bvh], [Content::Bvh]) => {
             let mut read = read_bvh(bvh)?;
             if let Some(fps) = options.fps {
@@ -265,6 +291,33 @@ pub fn load_motion<P: AsRef<Path>>(paths: &[P], options: &MotionOptions) -> Resu
     }
 }
 
+/// One clip of a glTF file: the named one, or the first.
+fn gltf_motion(path: &Path, options: &MotionOptions) -> Result<LoadedMotion> {
+    let scene = read_gltf_at(path, options.fps)?;
+    let mut warnings = scene.warnings;
+    let names: Vec<String> = scene.animations.iter().map(|a| format!("'{}'", a.name)).collect();
+    let mut animations = scene.animations;
+    let at = match &options.animation {
+        Some(name) => animations.iter().position(|a| &a.name == name).ok_or_else(|| {
+            let have = if names.is_empty() { "it has none on its skeleton".to_string() } else { format!("its clips: {}", names.join(", ")) };
+            Error::invalid(path.display().to_string(), format!("no animation named '{name}' ({have})"))
+        })?,
+        None if animations.is_empty() => {
+            let why = if scene.character.skeleton.is_empty() { "no skinned skeleton" } else { "no animation that moves its skeleton" };
+            return Err(Error::invalid(path.display().to_string(), format!("not a motion: the file has {why}")));
+        }
+        None => {
+            if names.len() > 1 {
+                warnings.push(format!("{} animations: loaded the first, {}; the others are {} (choose one with animation=NAME)", names.len(), names[0], names[1..].join(", ")));
+            }
+            0
+        }
+    };
+    let motion = animations.swap_remove(at).motion;
+    let layout = BvhLayout::default_for(&motion);
+    Ok(LoadedMotion { motion, format: MotionFormat::Gltf, layout, warnings, asf: None, unit_scale: 1.0, files: vec![path.to_path_buf()] })
+}
+
 /// What a file is, as [`load_character`] and [`load_motion`] would judge it, without reading
 /// more than its head: for front ends that sort a list of files (an `.asf` takes the `.amc`
 /// that follows it).
@@ -304,22 +357,23 @@ pub fn recognise(path: impl AsRef<Path>) -> Result<FileKind> {
     }
 }
 
-/// Which motion file `path` is: BVH, ASF or AMC, by its bytes (by its extension when its
-/// head is all comments).
+/// Which motion file `path` is: BVH, ASF, AMC or glTF, by its bytes (by its extension when
+/// its head is all comments).
 fn motion_kind(path: &Path) -> Result<Content> {
     let head = read_head(path)?;
     let content = sniff(&head);
     match content {
-        Content::Bvh | Content::Asf | Content::Amc => Ok(content),
+        Content::Bvh | Content::Asf | Content::Amc | Content::Glb => Ok(content),
+        Content::Json if !has_extension(path, "mhskel") => Ok(content),
         Content::Comments if has_extension(path, "bvh") => Ok(Content::Bvh),
         Content::Comments if has_extension(path, "asf") => Ok(Content::Asf),
         Content::Comments if has_extension(path, "amc") => Ok(Content::Amc),
-        Content::Glb | Content::Json | Content::Obj | Content::Fbx => Err(Error::parse(
+        Content::Json | Content::Obj | Content::Fbx => Err(Error::parse(
             path.display().to_string(),
             0,
-            format!("this is {}, not a motion (characters load with load_character, glTF animations with them)", content.describe()),
+            format!("this is {}, not a motion (characters load with load_character)", content.describe()),
         )),
-        _ => Err(unknown(path, &head, content, "a motion file (BVH, Acclaim .asf/.amc)")),
+        _ => Err(unknown(path, &head, content, "a motion file (BVH, Acclaim .asf/.amc, glTF .gltf/.glb/.vrm)")),
     }
 }
 
