@@ -81,16 +81,33 @@ pub fn write_ply(path: impl AsRef<Path>, vertices: &[Vec3], faces: &[[u32; 3]]) 
 ///
 /// `frames` is `[F·n]` frame-major (`frames[f * n + v]`), `n = num_points`.
 pub fn write_mdd(path: impl AsRef<Path>, frames: &[Vec3], num_points: usize, fps: f64) -> Result<()> {
+    if !(fps.is_finite() && fps > 0.0) {
+        return Err(Error::invalid("mdd.fps", format!("{fps} is not a positive frame rate")));
+    }
+    let times: Vec<f64> = (0..frames.len() / num_points.max(1)).map(|f| f as f64 / fps).collect();
+    write_mdd_at(path, frames, num_points, &times)
+}
+
+/// [`write_mdd`] with each frame's own time in seconds (`times[F]`, finite, strictly
+/// increasing: e.g. [`crate::job::Animated::times`] of a clip keyed unevenly), which MDD
+/// stores per frame.
+pub fn write_mdd_at(path: impl AsRef<Path>, frames: &[Vec3], num_points: usize, times: &[f64]) -> Result<()> {
     let path = path.as_ref();
     if num_points == 0 || !frames.len().is_multiple_of(num_points) {
         return Err(Error::invalid("mdd.frames", format!("{} points do not form frames of {num_points} points", frames.len())));
     }
-    if !(fps.is_finite() && fps > 0.0) {
-        return Err(Error::invalid("mdd.fps", format!("{fps} is not a positive frame rate")));
-    }
     let num_frames = frames.len() / num_points;
     if num_frames > i32::MAX as usize || num_points > i32::MAX as usize {
         return Err(Error::invalid("mdd.frames", "more frames or points than MDD's 32-bit counts hold"));
+    }
+    if times.len() != num_frames {
+        return Err(Error::invalid("mdd.times", format!("{} times for {num_frames} frames", times.len())));
+    }
+    if let Some(i) = times.iter().position(|t| !t.is_finite()) {
+        return Err(Error::invalid(format!("mdd.times[{i}]"), "is not finite"));
+    }
+    if let Some(i) = times.windows(2).position(|w| !(w[1] > w[0])) {
+        return Err(Error::invalid(format!("mdd.times[{}]", i + 1), format!("{} does not follow {}", times[i + 1], times[i])));
     }
     if let Some(i) = frames.iter().position(|p| !p.is_finite()) {
         return Err(Error::invalid(format!("mdd.frames[{}, {}]", i / num_points, i % num_points), "is not finite"));
@@ -98,8 +115,8 @@ pub fn write_mdd(path: impl AsRef<Path>, frames: &[Vec3], num_points: usize, fps
     write_atomic(path, |w| {
         w.write_all(&(num_frames as i32).to_be_bytes()).map_err(io(path))?;
         w.write_all(&(num_points as i32).to_be_bytes()).map_err(io(path))?;
-        for f in 0..num_frames {
-            w.write_all(&((f as f64 / fps) as f32).to_be_bytes()).map_err(io(path))?;
+        for &t in times {
+            w.write_all(&(t as f32).to_be_bytes()).map_err(io(path))?;
         }
         for p in frames {
             for c in p.to_array() {

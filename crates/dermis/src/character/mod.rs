@@ -82,10 +82,10 @@ pub mod makehuman;
 pub mod obj;
 pub mod part;
 
-pub use export::{write_mdd, write_obj, write_ply};
-pub use gltf::write::{write_glb, write_glb_morph};
+pub use export::{write_mdd, write_mdd_at, write_obj, write_ply};
+pub use gltf::write::{write_glb, write_glb_morph, write_glb_morph_at};
 
-pub use gltf::{read_gltf, Animation, Scene};
+pub use gltf::{read_gltf, read_gltf_at, Animation, Scene};
 pub use makehuman::load_makehuman;
 pub use obj::read_obj;
 pub use part::{AlphaMode, Image, Material, MorphTarget, Part, PartKind, Sampler, Shading, Texture, TextureSlot};

@@ -145,7 +145,8 @@ pub struct Animated {
     pub skinning: skinning::Method,
     /// The frames skinned: indices into the retargeted clip, ascending.
     pub frames: Vec<usize>,
-    /// The output frame rate: the clip's rate over the frame step.
+    /// The output frame rate: the clip's rate over the frame step (for a keyed clip, its
+    /// nominal rate over the step; the frames' own times are [`Animated::times`]).
     pub fps: f64,
     /// Posed vertex positions `[F · n]`, frame-major, `F = frames.len()`.
     pub posed: Vec<[f32; 3]>,
@@ -167,12 +168,27 @@ impl Animated {
         self.frames.iter().flat_map(|&f| self.retargeted.world[f * j..(f + 1) * j].iter().copied()).collect()
     }
 
-    /// The retargeted motion at the skinned frames (at [`Animated::fps`]): what a glTF
-    /// skeletal animation of this result holds.
+    /// The time of each skinned frame `[F]` in seconds, the first at 0: `time(f) - time(start)`
+    /// of the retargeted clip ([`Motion::time`]). An evenly sampled clip gives `i / fps`
+    /// ([`Animated::fps`]); a keyed one (a glTF clip's own keys) keeps its spacing, shifted to
+    /// start at 0.
+    pub fn times(&self) -> Vec<f64> {
+        let m = &self.retargeted.motion;
+        let start = self.frames.first().map_or(0.0, |&f| m.time(f));
+        self.frames.iter().map(|&f| m.time(f) - start).collect()
+    }
+
+    /// The retargeted motion at the skinned frames (at [`Animated::fps`], and at
+    /// [`Animated::times`] when the clip is keyed): what a glTF skeletal animation of this
+    /// result holds.
     pub fn motion(&self) -> Result<Motion> {
         let m = &self.retargeted.motion;
         let local = self.frames.iter().flat_map(|&f| m.frame(f).iter().copied()).collect();
-        Motion::new(m.skeleton.clone(), self.fps, local)
+        let out = Motion::new(m.skeleton.clone(), self.fps, local)?;
+        match m.times {
+            Some(_) => out.with_times(self.times()),
+            None => Ok(out),
+        }
     }
 
     /// The seconds a stage took (0 when it did not run).

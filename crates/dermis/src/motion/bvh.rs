@@ -505,10 +505,22 @@ const MAX_INDENT: usize = 32;
 /// are written depth-first (children in index order), so a skeleton whose topological order
 /// is not depth-first reads back with its joints renumbered.
 ///
+/// BVH has one `Frame Time`: a keyed motion ([`Motion::times`], a glTF clip's own keys) is
+/// first resampled at its nominal `fps` ([`Motion::resample`]: frames at `time(0) + i / fps`,
+/// interpolated between its keys), so the file holds `floor((last - first)·fps) + 1` frames.
+///
 /// # Errors
 /// A layout that does not match the skeleton, a non-rigid or non-finite local transform, or a
 /// transform the layout's channels cannot express.
 pub fn write_bvh_string(motion: &Motion, layout: Option<&BvhLayout>) -> Result<String> {
+    let resampled;
+    let motion = match &motion.times {
+        Some(_) => {
+            resampled = motion.resample(motion.fps)?;
+            &resampled
+        }
+        None => motion,
+    };
     let skel = &motion.skeleton;
     let joints = skel.len();
     let default;

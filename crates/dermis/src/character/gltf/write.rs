@@ -7,7 +7,8 @@
 //! inverse bind matrices. Weights with `k ≤ 4` go to JOINTS_0/WEIGHTS_0, `k ≤ 8` add
 //! JOINTS_1/WEIGHTS_1 (unsigned short joints, float weights renormalised to sum 1 in f32).
 //! The animation has one LINEAR channel per joint and property whose value changes or differs
-//! from the rest pose, keyed at `f / fps`.
+//! from the rest pose, keyed at the motion's frame times ([`Motion::time`]: its own keys, or
+//! `f / fps`).
 //!
 //! glTF skinning is linear blend skinning; results of other methods (dual quaternions, ...)
 //! are exported baked: [`write_glb_morph`] stores each frame as a morph target (offsets from
@@ -254,7 +255,7 @@ fn skeletal_animation(bin: &mut Bin, m: &Motion, character: &Character, rest: &[
     if frames == 0 || m.local.len() != frames * nj {
         return Err(Error::invalid("animation.local", format!("{} transforms do not form frames of {nj} joints", m.local.len())));
     }
-    let times: Vec<f32> = (0..frames).map(|f| (f as f64 / m.fps) as f32).collect();
+    let times = key_times(m, "animation.times")?;
     let input = bin.floats(&times, "SCALAR", 1, None, true);
     let mut samplers = Vec::new();
     let mut channels = Vec::new();
@@ -303,19 +304,56 @@ fn skeletal_animation(bin: &mut Bin, m: &Motion, character: &Character, rest: &[
     Ok(json!({"name": "motion", "samplers": samplers, "channels": channels}))
 }
 
+/// The key times of a motion's frames ([`Motion::time`]) in f32, as glTF stores them: they
+/// must stay strictly increasing once rounded.
+fn key_times(m: &Motion, what: &str) -> Result<Vec<f32>> {
+    let frames = m.num_frames();
+    if let Some(t) = &m.times {
+        if t.len() != frames {
+            return Err(Error::invalid(what, format!("{} times for {frames} frames", t.len())));
+        }
+    }
+    let times: Vec<f32> = (0..frames).map(|f| m.time(f) as f32).collect();
+    frame_times_f32(&times, what)?;
+    Ok(times)
+}
+
+fn frame_times_f32(times: &[f32], what: &str) -> Result<()> {
+    if let Some(i) = times.iter().position(|t| !t.is_finite()) {
+        return Err(Error::invalid(format!("{what}[{i}]"), "is not finite"));
+    }
+    if let Some(i) = times.windows(2).position(|w| !(w[1] > w[0])) {
+        return Err(Error::invalid(format!("{what}[{}]", i + 1), format!("{} does not follow {} (in f32, as glTF stores times)", times[i + 1], times[i])));
+    }
+    Ok(())
+}
+
 /// Writes a baked vertex animation as GLB: `mesh` is the base (its faces, normals, UVs), each
 /// of the `F` frames in `frames` (`[F·n]` frame-major positions) becomes a morph target of
 /// offsets from `mesh.positions`, and a weights animation shows target `f` alone at time
 /// `f / fps` (LINEAR in between). Meant for short clips: refused above [`MAX_MORPH_BYTES`].
 pub fn write_glb_morph(path: impl AsRef<Path>, mesh: &Mesh, frames: &[Vec3], fps: f64) -> Result<()> {
+    if !(fps.is_finite() && fps > 0.0) {
+        return Err(Error::invalid("fps", format!("{fps} is not a positive frame rate")));
+    }
+    let n = mesh.positions.len().max(1);
+    let times: Vec<f64> = (0..frames.len() / n).map(|f| f as f64 / fps).collect();
+    write_glb_morph_at(path, mesh, frames, &times)
+}
+
+/// [`write_glb_morph`] with each frame's own time in seconds (`times[F]`, strictly
+/// increasing: e.g. [`crate::job::Animated::times`] of a clip keyed unevenly).
+pub fn write_glb_morph_at(path: impl AsRef<Path>, mesh: &Mesh, frames: &[Vec3], times: &[f64]) -> Result<()> {
     let n = mesh.positions.len();
     if n == 0 || !frames.len().is_multiple_of(n) || frames.is_empty() {
         return Err(Error::invalid("frames", format!("{} positions do not form frames of {n} vertices", frames.len())));
     }
-    if !(fps.is_finite() && fps > 0.0) {
-        return Err(Error::invalid("fps", format!("{fps} is not a positive frame rate")));
-    }
     let num_frames = frames.len() / n;
+    if times.len() != num_frames {
+        return Err(Error::invalid("times", format!("{} times for {num_frames} frames", times.len())));
+    }
+    let times: Vec<f32> = times.iter().map(|&t| t as f32).collect();
+    frame_times_f32(&times, "times")?;
     if frames.len().saturating_mul(12) > MAX_MORPH_BYTES {
         return Err(Error::invalid("frames", format!("{num_frames} frames of {n} vertices exceed the morph-target limit ({MAX_MORPH_BYTES} bytes); write an MDD point cache instead")));
     }
@@ -329,7 +367,6 @@ pub fn write_glb_morph(path: impl AsRef<Path>, mesh: &Mesh, frames: &[Vec3], fps
         let deltas: Vec<Vec3> = frames[f * n..(f + 1) * n].iter().zip(&mesh.positions).map(|(p, b)| *p - *b).collect();
         targets.push(json!({"POSITION": bin.floats(&vec3s(&deltas), "VEC3", 3, Some(ARRAY_BUFFER), true)}));
     }
-    let times: Vec<f32> = (0..num_frames).map(|f| (f as f64 / fps) as f32).collect();
     let input = bin.floats(&times, "SCALAR", 1, None, true);
     let mut weights = vec![0f32; num_frames * num_frames];
     for f in 0..num_frames {
