@@ -116,9 +116,9 @@ fn every_bvh_file_loads() {
     }
     assert_eq!(n, 6);
     let path = common::data_file("mocap/bvh/131_01.bvh");
-    let m = load_motion(&[&path], &MotionOptions { fps: Some(30.0), to_metres: false }).unwrap();
+    let m = load_motion(&[&path], &MotionOptions { fps: Some(30.0), ..Default::default() }).unwrap();
     assert_eq!(m.motion.fps, 30.0, "fps overrides 1 / Frame Time");
-    let e = load_motion(&[&path], &MotionOptions { fps: Some(-1.0), to_metres: false }).unwrap_err().to_string();
+    let e = load_motion(&[&path], &MotionOptions { fps: Some(-1.0), ..Default::default() }).unwrap_err().to_string();
     assert!(e.contains("not a positive frame rate"), "{e}");
 }
 
@@ -134,7 +134,7 @@ fn every_acclaim_pair_loads_in_either_order() {
         assert_eq!(a.motion.local, b.motion.local, "{name}");
         assert_eq!(b.files, vec![asf.clone(), amc.clone()], "files are listed skeleton first");
         let direct = dermis::motion::read_acclaim(&asf, &amc, &dermis::motion::AcclaimOptions { fps: 60.0, to_metres: true }).unwrap();
-        let m = load_motion(&[asf.as_path(), amc.as_path()], &MotionOptions { fps: Some(60.0), to_metres: true }).unwrap();
+        let m = load_motion(&[asf.as_path(), amc.as_path()], &MotionOptions { fps: Some(60.0), to_metres: true, ..Default::default() }).unwrap();
         assert_eq!(m.motion.fps, 60.0);
         assert_eq!(m.motion.local, direct.motion.local);
         assert_eq!(m.unit_scale, direct.unit_scale);
@@ -231,7 +231,7 @@ fn garbage_is_a_parse_error_naming_the_file_and_the_bytes() {
     // A motion given as a character, and the reverse.
     let e = parse_message(character(&common::data_file("mocap/bvh/walk1.bvh")).unwrap_err());
     assert!(e.contains("a BVH motion, not a character"), "{e}");
-    let e = parse_message(load_motion(&[common::data_file("characters/cesiumman/CesiumMan.glb")], &MotionOptions::default()).unwrap_err());
+    let e = parse_message(load_motion(&[common::data_file("characters/makehuman/base.obj")], &MotionOptions::default()).unwrap_err());
     assert!(e.contains("not a motion"), "{e}");
 }
 

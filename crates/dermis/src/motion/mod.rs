@@ -176,8 +176,9 @@ impl Motion {
         Ok(Motion { skeleton: self.skeleton.clone(), fps: self.fps, local, times: Some(times.to_vec()) })
     }
 
-    /// The motion resampled at `fps`: frames at `time(0) + i / fps` for
-    /// `i = 0 ..= floor((time(F-1) - time(0))·fps + 1e-9)`, each by [`Motion::sample`]; the
+    /// The motion resampled at `fps`: frames at `time(0) + i / fps` for `i = 0 ..= n`, `n` the
+    /// whole number of frames in `(time(F-1) - time(0))·fps` (within `1e-4` frame: key times
+    /// are often f32), each by [`Motion::sample`]; the
     /// result is evenly sampled (`times = None`, so its frame `i` is at `i / fps`: the clip is
     /// shifted to start at 0) and, like BVH, has no frame for a last key that falls between
     /// two samples.
@@ -195,7 +196,7 @@ impl Motion {
             return Err(Error::invalid("motion", "has no frames to resample"));
         }
         let (start, end) = (self.time(0), self.time(nf - 1));
-        let last = ((end - start) * fps + 1e-9).floor();
+        let (last, _) = grid_span(end - start, fps);
         if !(last.is_finite() && last < (1000 * nf.max(1000)) as f64) {
             return Err(Error::invalid("fps", format!("{fps} fps makes {last} frames of a {nf}-frame clip")));
         }
@@ -204,6 +205,20 @@ impl Motion {
         out.fps = fps;
         out.times = None;
         Ok(out)
+    }
+}
+
+/// The last whole sample `n` of a span of `seconds` at `fps`, and whether the span ends on it:
+/// `n = round(seconds·fps)` when that is within `1e-4` frame (key times stored as f32 miss the
+/// grid by about `1e-7` relative), else `floor(seconds·fps)`. `n` is returned as f64 for the
+/// caller's size checks (it may be huge or not finite).
+pub(crate) fn grid_span(seconds: f64, fps: f64) -> (f64, bool) {
+    let x = seconds * fps;
+    let near = x.round();
+    if (x - near).abs() <= 1e-4 {
+        (near, true)
+    } else {
+        (x.floor(), false)
     }
 }
 

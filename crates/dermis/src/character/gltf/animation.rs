@@ -104,8 +104,10 @@ const TIME_EPS: f64 = 1e-9;
 ///   when the keys happen to be uniform) and its `fps` is the nominal rate
 ///   `1 / median key interval` (snapped to a whole number when within 0.1%).
 /// * `fps = Some(r)` resamples exactly from the channels at `t_i = t_0 + i / r`,
-///   `i = 0 ..= floor((t_last - t_0)·r + 1e-9)`; when `t_last` falls between two samples it is
-///   added as a final frame, so the motion still ends on the clip's last pose. The motion has
+///   `i = 0 ..= n`, `n` the whole number of frames in `(t_last - t_0)·r` (a last key within
+///   `1e-4` frame of a sample counts as on it: key times are f32); when `t_last` falls between
+///   two samples it is added as a final frame, so the motion still ends on the clip's last
+///   pose. The motion has
 ///   `fps = r` and `times = None` when the grid starts at 0 and ends on `t_last` (frame `i` at
 ///   `i / r`), else `Some(grid)`.
 ///
@@ -190,13 +192,11 @@ pub(super) fn sample_animation(ctx: &Ctx, anim: &gltf::Animation, rest: &[DMat4]
             (keys, nominal, true)
         }
         Some(r) => {
-            let last_i = ((t_last - t0) * r + 1e-9).floor();
+            let (last_i, on_grid) = crate::motion::grid_span(t_last - t0, r);
             if !(last_i.is_finite() && (last_i + 2.0) * nj as f64 <= limit) {
                 return Err(too_long(last_i + 1.0, format!("at {r} fps")));
             }
             let mut grid: Vec<f64> = (0..=last_i as usize).map(|i| t0 + i as f64 / r).collect();
-            let end = grid[grid.len() - 1];
-            let on_grid = (t_last - end).abs() <= TIME_EPS * t_last.abs().max(1.0);
             if !on_grid {
                 grid.push(t_last);
             }
