@@ -127,7 +127,16 @@ class Motion:
     def num_frames(self) -> int: ...
     @property
     def duration(self) -> float:
-        """Seconds, ``num_frames / fps``."""
+        """Seconds: the last frame's time for a keyed motion, else ``num_frames / fps``."""
+    @property
+    def times(self) -> npt.NDArray[np.float64] | None:
+        """``[F]`` frame times in seconds of a keyed motion (a glTF clip's own keys), or ``None``
+        when frame ``f`` is at ``f / fps``."""
+    def sample(self, times: npt.ArrayLike) -> Motion:
+        """The motion at ``times`` (seconds, strictly increasing): local transforms interpolated
+        between the frames around each time (lerp, slerp the short way), ends held."""
+    def resample(self, fps: float) -> Motion:
+        """The motion evenly resampled at ``fps`` from its first frame, shifted to start at 0."""
     @property
     def length_scale(self) -> float | None:
         """Acclaim only: the ASF's ``:units length``."""
@@ -149,10 +158,14 @@ class Motion:
         """The BVH text :meth:`to_bvh` writes."""
     def __len__(self) -> int: ...
 
-def load_motion(*paths: str | os.PathLike[str], fps: float | None = None, to_metres: bool = False) -> Motion:
-    """Read a motion: one BVH file, or an Acclaim ASF skeleton and its AMC motion in either
-    order, each recognised by its bytes. ``fps``: default ``1 / Frame Time`` for BVH, 120 for
-    Acclaim; ``to_metres`` (Acclaim only): ``metres = value * 0.0254 / length_scale``."""
+def load_motion(
+    *paths: str | os.PathLike[str], animation: str | None = None, fps: float | None = None, to_metres: bool = False
+) -> Motion:
+    """Read a motion: one BVH file, an Acclaim ASF skeleton and its AMC motion in either order,
+    or one clip (``animation``, default the first) of a glTF/GLB/VRM file, each recognised by its
+    bytes. ``fps``: default ``1 / Frame Time`` for BVH, 120 for Acclaim, a glTF clip's own keys
+    (given: resampled exactly); ``to_metres`` (Acclaim only): ``metres = value * 0.0254 /
+    length_scale``."""
 
 def recognise(path: str | os.PathLike[str]) -> Literal["character", "bvh", "asf", "amc"]:
     """What a file is, judged by its bytes as the loaders judge it."""
@@ -477,11 +490,15 @@ def save_gltf(
     ``[F, J, 4, 4]`` float64 with ``fps``.
     """
 
-def save_gltf_morph(path: str | os.PathLike[str], character: Character, frames: npt.ArrayLike | Animated, fps: float) -> None:
-    """Write baked frames ``[F, n, 3]`` as GLB morph targets with a weights animation."""
+def save_gltf_morph(
+    path: str | os.PathLike[str], character: Character, frames: npt.ArrayLike | Animated, fps: float | None = None
+) -> None:
+    """Write baked frames ``[F, n, 3]`` as GLB morph targets with a weights animation, frame ``f``
+    at ``f / fps`` (default, an ``Animated`` only: its own ``times``)."""
 
-def save_mdd(path: str | os.PathLike[str], frames: npt.ArrayLike | Animated, fps: float) -> None:
-    """Write an MDD point cache of ``[F, n, 3]`` frames."""
+def save_mdd(path: str | os.PathLike[str], frames: npt.ArrayLike | Animated, fps: float | None = None) -> None:
+    """Write an MDD point cache of ``[F, n, 3]`` frames, frame ``f`` at ``f / fps`` (default, an
+    ``Animated`` only: its own ``times``)."""
 
 def save_obj(path: str | os.PathLike[str], vertices: npt.ArrayLike, faces: npt.ArrayLike) -> None:
     """Write one frame (``[n, 3]`` vertices, ``[m, 3]`` faces) as OBJ."""
@@ -561,6 +578,9 @@ class Animated:
     def num_frames(self) -> int: ...
     @property
     def fps(self) -> float: ...
+    @property
+    def times(self) -> npt.NDArray[np.float64]:
+        """``[F]`` seconds of each skinned frame, the first at 0."""
     @property
     def posed(self) -> npt.NDArray[np.float32]:
         """``[F, n, 3]`` posed vertex positions."""

@@ -229,11 +229,12 @@ def animate(
         if skinning == "lbs":
             dermis.save_gltf(output, character, animation=job.motion, weights=job.weights, fps=rate)
         elif job.num_frames <= MAX_MORPH_FRAMES:
-            dermis.save_gltf_morph(output, character, job, rate)
+            # Without --fps, the frames keep their own times (a glTF clip's uneven keys).
+            dermis.save_gltf_morph(output, character, job, float(fps) if fps else None)
         else:
             dermis.save_gltf(output, character, weights=job.weights)
             mdd = output.with_suffix(".mdd")
-            dermis.save_mdd(mdd, job, rate)
+            dermis.save_mdd(mdd, job, float(fps) if fps else None)
             result.outputs["mdd"] = mdd
         result.outputs["glb"] = output
 

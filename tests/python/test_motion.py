@@ -211,3 +211,22 @@ def test_written_bvh_reads_in_the_independent_bvh_package(data_dir, tmp_path):
     root = m.skeleton.names[0]
     xyz = other.frame_joint_channels(m.num_frames - 1, root, ["Xposition", "Yposition", "Zposition"])
     np.testing.assert_allclose(xyz, m.joint_positions()[-1, 0], atol=1e-8)
+
+
+def test_gltf_clip_loads_by_name_with_its_own_keys(data_dir: Path) -> None:
+    knight = data_dir / "characters" / "corpus" / "quaternius_knight" / "KnightCharacter.glb"
+    first = dermis.load_motion(knight)
+    assert any("12 animations" in w for w in first.warnings)
+    run = dermis.load_motion(knight, animation="HumanArmature|Run")
+    times = run.times
+    assert times is not None and times.dtype == np.float64 and times.shape == (run.num_frames,)
+    assert np.all(np.diff(times) > 0)
+    assert run.duration == pytest.approx(float(times[-1]))
+    # Sampling at its own times gives its frames back; resampling is even.
+    again = run.sample(times)
+    np.testing.assert_allclose(again.local_transforms(), run.local_transforms(), atol=1e-12)
+    even = dermis.load_motion(knight, animation="HumanArmature|Run", fps=30.0)
+    assert even.fps == 30.0 and even.num_frames >= int(run.duration * 30)
+    assert run.resample(30.0).times is None
+    with pytest.raises(dermis.InvalidInputError, match="Moonwalk"):
+        dermis.load_motion(knight, animation="Moonwalk")

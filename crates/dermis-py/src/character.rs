@@ -283,6 +283,21 @@ fn frames_arg(frames: &Bound<'_, PyAny>) -> PyResult<(Vec<Vec3>, usize)> {
     point_frames(frames, "frames")
 }
 
+/// The frame times of baked frames: `f / fps` when `fps` is given, else an ``Animated``'s own
+/// ([`dermis::job::Animated::times`]: a keyed clip keeps its spacing).
+fn frame_times(frames: &Bound<'_, PyAny>, num_frames: usize, fps: Option<f64>, what: &str) -> PyResult<Vec<f64>> {
+    match (fps, frames.downcast::<PyAnimated>()) {
+        (Some(fps), _) => {
+            if !(fps.is_finite() && fps > 0.0) {
+                return Err(value_error(format!("{what}: fps {fps} is not a positive frame rate")));
+            }
+            Ok((0..num_frames).map(|f| f as f64 / fps).collect())
+        }
+        (None, Ok(a)) => Ok(a.get().inner.times()),
+        (None, Err(_)) => Err(value_error(format!("{what}: frames given as an array need fps="))),
+    }
+}
+
 /// Writes a baked vertex animation as GLB morph targets (for short clips).
 ///
 /// Parameters
@@ -292,14 +307,18 @@ fn frames_arg(frames: &Bound<'_, PyAny>) -> PyResult<(Vec<Vec3>, usize)> {
 ///     Gives the base mesh (faces, normals, UVs).
 /// frames : array_like
 ///     ``[F, n, 3]`` float32 deformed positions, or an ``Animated``.
-/// fps : float
+/// fps : float, optional
+///     Frame ``f`` at ``f / fps``. Default (an ``Animated`` only): its frames' own times
+///     (``Animated.times``).
 #[pyfunction]
-fn save_gltf_morph(py: Python<'_>, path: std::path::PathBuf, character: &PyCharacter, frames: &Bound<'_, PyAny>, fps: f64) -> PyResult<()> {
+#[pyo3(signature = (path, character, frames, fps = None))]
+fn save_gltf_morph(py: Python<'_>, path: std::path::PathBuf, character: &PyCharacter, frames: &Bound<'_, PyAny>, fps: Option<f64>) -> PyResult<()> {
     let (pts, n) = frames_arg(frames)?;
     if n != character.inner.mesh.positions.len() {
         return Err(value_error(format!("frames have {n} vertices, the character {}", character.inner.mesh.positions.len())));
     }
-    py.allow_threads(|| character::write_glb_morph(&path, &character.inner.mesh, &pts, fps)).map_err(to_py_err)
+    let times = frame_times(frames, pts.len().checked_div(n).unwrap_or(0), fps, "save_gltf_morph")?;
+    py.allow_threads(|| character::write_glb_morph_at(&path, &character.inner.mesh, &pts, &times)).map_err(to_py_err)
 }
 
 /// Writes an MDD point cache (Blender imports it).
@@ -309,11 +328,15 @@ fn save_gltf_morph(py: Python<'_>, path: std::path::PathBuf, character: &PyChara
 /// path : str or os.PathLike
 /// frames : array_like
 ///     ``[F, n, 3]`` float32 positions per frame, or an ``Animated``.
-/// fps : float
+/// fps : float, optional
+///     Frame ``f`` at ``f / fps``. Default (an ``Animated`` only): its frames' own times
+///     (``Animated.times``), which MDD stores per frame.
 #[pyfunction]
-fn save_mdd(py: Python<'_>, path: std::path::PathBuf, frames: &Bound<'_, PyAny>, fps: f64) -> PyResult<()> {
+#[pyo3(signature = (path, frames, fps = None))]
+fn save_mdd(py: Python<'_>, path: std::path::PathBuf, frames: &Bound<'_, PyAny>, fps: Option<f64>) -> PyResult<()> {
     let (pts, n) = frames_arg(frames)?;
-    py.allow_threads(|| character::write_mdd(&path, &pts, n, fps)).map_err(to_py_err)
+    let times = frame_times(frames, pts.len().checked_div(n).unwrap_or(0), fps, "save_mdd")?;
+    py.allow_threads(|| character::write_mdd_at(&path, &pts, n, &times)).map_err(to_py_err)
 }
 
 fn mesh_args(vertices: &Bound<'_, PyAny>, faces: &Bound<'_, PyAny>) -> PyResult<(Vec<Vec3>, Vec<[u32; 3]>)> {

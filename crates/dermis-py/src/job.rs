@@ -52,7 +52,10 @@ pub fn joint_map_arg(mapping: Option<&Bound<'_, PyAny>>) -> PyResult<Option<Join
 /// frames : numpy.ndarray
 ///     ``[F]`` int32: the frames of the retargeted clip that were skinned.
 /// fps : float
-///     Frame rate of the skinned frames (the clip's rate over the frame step).
+///     Frame rate of the skinned frames (the clip's rate over the frame step; a keyed clip's
+///     nominal rate).
+/// times : numpy.ndarray
+///     ``[F]`` float64 seconds of each skinned frame, the first at 0.
 /// posed : numpy.ndarray
 ///     ``[F, n, 3]`` float32 posed vertex positions.
 /// centres : numpy.ndarray or None
@@ -104,6 +107,13 @@ impl PyAnimated {
     #[getter]
     fn fps(&self) -> f64 {
         self.inner.fps
+    }
+
+    /// ``[F]`` float64 seconds of each skinned frame, the first at 0 (``i / fps`` for an evenly
+    /// sampled clip; a keyed clip keeps its spacing).
+    #[getter]
+    fn times<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.inner.times().into_pyarray(py)
     }
 
     #[getter]

@@ -5,7 +5,7 @@ use dermis::io::{self, FileKind, MotionOptions};
 use dermis::motion::Motion;
 use glam::DMat4;
 use numpy::ndarray::Array3;
-use numpy::{AllowTypeChange, IntoPyArray, PyArray3, PyArray4, PyArrayLike4, PyUntypedArrayMethods};
+use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray3, PyArray4, PyArrayLike1, PyArrayLike4, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
 use crate::convert::{mat4s_to_array4 as mats_to_array4, to_py_err, value_error};
@@ -87,10 +87,35 @@ impl PyMotion {
         self.inner.num_frames()
     }
 
-    /// Duration in seconds, ``F / fps``.
+    /// Duration in seconds: the last frame's time for a keyed motion (a glTF clip lasts until
+    /// its last key), ``F / fps`` for an evenly sampled one.
     #[getter]
     fn duration(&self) -> f64 {
         self.inner.duration()
+    }
+
+    /// Frame times ``[F]`` float64 in seconds for a motion keyed unevenly (a glTF clip keeps
+    /// its own keys), ``None`` when frame ``f`` is at ``f / fps``.
+    #[getter]
+    fn times<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.inner.times.clone().map(|t| t.into_pyarray(py))
+    }
+
+    /// The motion at the given times (seconds, strictly increasing): each joint's local
+    /// transform interpolated between the two frames around ``t`` (translation and scale
+    /// lerped, rotation slerped the short way), held before the first frame and after the
+    /// last. The result is keyed at ``times``.
+    fn sample(&self, py: Python<'_>, times: PyArrayLike1<'_, f64, AllowTypeChange>) -> PyResult<Self> {
+        let t: Vec<f64> = times.as_array().iter().copied().collect();
+        let inner = py.allow_threads(|| self.inner.sample(&t)).map_err(to_py_err)?;
+        Ok(PyMotion { inner, layout: self.layout.clone(), warnings: Vec::new(), acclaim_units: self.acclaim_units })
+    }
+
+    /// The motion evenly resampled at ``fps``: frames at ``time(0) + i / fps`` up to its last
+    /// frame, shifted to start at 0 (see :meth:`sample`).
+    fn resample(&self, py: Python<'_>, fps: f64) -> PyResult<Self> {
+        let inner = py.allow_threads(|| self.inner.resample(fps)).map_err(to_py_err)?;
+        Ok(PyMotion { inner, layout: self.layout.clone(), warnings: Vec::new(), acclaim_units: self.acclaim_units })
     }
 
     /// What the reader skipped or found odd (unknown sections, trailing data), as messages.
@@ -165,16 +190,20 @@ impl PyMotion {
     }
 }
 
-/// Reads a motion (the core's ``io::load_motion``): a BVH file, or an Acclaim ASF skeleton
-/// and its AMC motion in either order, each recognised by its bytes.
+/// Reads a motion (the core's ``io::load_motion``): a BVH file, an Acclaim ASF skeleton and
+/// its AMC motion in either order, or one clip of a glTF file (``.gltf``, ``.glb``, ``.vrm``),
+/// each recognised by its bytes.
 ///
 /// Parameters
 /// ----------
 /// *paths : str or os.PathLike
-///     One ``.bvh``, or an ``.asf`` and an ``.amc``.
+///     One ``.bvh``, an ``.asf`` and an ``.amc``, or one glTF file.
+/// animation : str, optional
+///     glTF only: the clip's name; default the first (a warning names the others).
 /// fps : float, optional
 ///     Frame rate; default ``1 / Frame Time`` for BVH, 120 for Acclaim (AMC stores none; CMU
-///     captured at 120 Hz).
+///     captured at 120 Hz), and a glTF clip's own key times (``Motion.times``). Given, it
+///     resamples a glTF clip exactly at that rate.
 /// to_metres : bool, default False
 ///     Acclaim only: convert lengths with ``metres = value * 0.0254 / length_scale`` (CMU).
 ///
@@ -185,9 +214,9 @@ impl PyMotion {
 ///     Acclaim: joint 0 is ``root``, then the bones depth-first; ``to_bvh`` writes the leaf
 ///     bones' ends as End Sites.
 #[pyfunction]
-#[pyo3(signature = (*paths, fps = None, to_metres = false))]
-fn load_motion(py: Python<'_>, paths: Vec<std::path::PathBuf>, fps: Option<f64>, to_metres: bool) -> PyResult<PyMotion> {
-    let loaded = py.allow_threads(|| io::load_motion(&paths, &MotionOptions { fps, to_metres })).map_err(to_py_err)?;
+#[pyo3(signature = (*paths, animation = None, fps = None, to_metres = false))]
+fn load_motion(py: Python<'_>, paths: Vec<std::path::PathBuf>, animation: Option<String>, fps: Option<f64>, to_metres: bool) -> PyResult<PyMotion> {
+    let loaded = py.allow_threads(|| io::load_motion(&paths, &MotionOptions { fps, animation, to_metres })).map_err(to_py_err)?;
     let units = loaded.asf.as_ref().map(|asf| (asf.length_scale, loaded.unit_scale));
     let mut m = PyMotion::wrap(loaded.motion, Some(loaded.layout), loaded.warnings);
     m.acclaim_units = units;
