@@ -31,8 +31,8 @@
 //! * **UVs**: TEXCOORD_0 with V flipped to OBJ's convention (origin bottom-left);
 //! * **animations**: each one's translation/rotation/scale channels (LINEAR, STEP, CUBICSPLINE;
 //!   morph-weight channels are ignored) sampled into a [`Motion`] on the character's skeleton at
-//!   the animation's key rate (`fps = 1 / median key interval`, snapped to a whole number
-//!   when within 0.1%), from its first key to its last.
+//!   the clip's own key times (the union of its channels' keys: [`Motion::times`]; `fps` is
+//!   the nominal `1 / median key interval`), or resampled exactly at a rate ([`read_gltf_at`]).
 
 
 //!
@@ -114,6 +114,12 @@ pub fn read_gltf_with(path: impl AsRef<Path>, options: &ReadOptions) -> Result<S
     let folder = path.parent().unwrap_or(Path::new("."));
     let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "gltf".into());
     read_gltf_bytes(&bytes, Some(folder), &path.display().to_string(), &name, options)
+}
+
+/// Reads a `.gltf`, `.glb` or `.vrm` file with its animations resampled exactly at `fps`
+/// (`None`: each clip keeps its own key times; see `animation::sample_animation`).
+pub fn read_gltf_at(path: impl AsRef<Path>, fps: Option<f64>) -> Result<Scene> {
+    read_gltf_with(path, &ReadOptions { animation_fps: fps })
 }
 
 /// Reads glTF from memory. `folder` is where external buffers and images are looked up
