@@ -3,6 +3,7 @@
 //!
 //! | module | what it holds |
 //! |---|---|
+//! | [`fbx`] | the FBX reader (binary and ASCII, through ufbx: [`read_fbx`]) |
 //! | [`gltf`] | the glTF 2.0 reader ([`read_gltf`], [`Scene`], [`Animation`]) and GLB writer ([`write_glb`], [`write_glb_morph`]) |
 //! | [`obj`] | Wavefront OBJ meshes ([`read_obj`]) |
 //! | [`makehuman`] | MakeHuman rigs: `base.obj` + `*.mhskel` + `*.mhw` ([`load_makehuman`]) |
@@ -77,6 +78,7 @@ impl Character {
 }
 
 pub mod export;
+pub mod fbx;
 pub mod gltf;
 pub mod makehuman;
 pub mod obj;
@@ -85,6 +87,7 @@ pub mod part;
 pub use export::{write_mdd, write_obj, write_ply};
 pub use gltf::write::{write_glb, write_glb_morph};
 
+pub use fbx::{read_fbx, read_fbx_bytes};
 pub use gltf::{read_gltf, Animation, Scene};
 pub use makehuman::load_makehuman;
 pub use obj::read_obj;
