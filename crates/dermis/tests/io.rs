@@ -64,7 +64,7 @@ fn cesium_man_loads_with_its_animation() {
 
 /// Every glTF file of the corpus: those the reader takes today load; the one it refuses
 /// (`Med_General.glb`, no mesh) is refused with the reader's message (a later issue widens
-/// the reader). The FBX is refused.
+/// the reader). The FBX loads through the FBX reader.
 #[test]
 fn corpus_characters_load_or_are_refused_clearly() {
     let dir = common::data_dir().join("characters/corpus");
@@ -97,8 +97,14 @@ fn corpus_characters_load_or_are_refused_clearly() {
     assert!(matches!(e, Error::Parse { pointer, .. } if pointer == "/skins/0"), "{e:?}");
     assert!(e.to_string().contains("skins[0] is used by no mesh node"), "{e}");
     let fbx = dir.join("quaternius_male_casual_fbx/Male_Casual.fbx");
-    let e = parse_message(character(&fbx).unwrap_err());
-    assert!(e.contains("Male_Casual.fbx") && e.contains("FBX is not supported"), "{e}");
+    let c = character(&fbx).unwrap();
+    assert_eq!(c.format, CharacterFormat::Fbx);
+    assert_eq!((c.character.skeleton.len(), c.animations.len()), (42, 11));
+    assert_eq!(dermis::io::recognise(&fbx).unwrap(), dermis::io::FileKind::Character);
+    let walk = dermis::io::fbx_motion(&fbx, Some("HumanArmature|Man_Walk"), None).unwrap();
+    assert_eq!((walk.fps, walk.skeleton.len()), (24.0, 42));
+    let e = dermis::io::fbx_motion(&fbx, Some("Dance"), None).unwrap_err().to_string();
+    assert!(e.contains("no animation stack 'Dance'") && e.contains("Man_Walk"), "{e}");
 }
 
 #[test]

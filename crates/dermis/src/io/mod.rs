@@ -9,6 +9,7 @@
 //! | format | recognised by | reader |
 //! |---|---|---|
 //! | binary glTF | the magic `glTF` at byte 0 | [`read_gltf`] |
+//! | FBX (binary 7.x or ASCII) | the magic `Kaydara FBX Binary` at byte 0; or text opening with a `; FBX` comment, or whose first statement is `FBXHeaderExtension:` | [`read_fbx`] (mesh, rig, weights, materials, every animation stack) |
 //! | glTF JSON (`.gltf`, external or data-URI buffers) | first non-blank byte `{`, and an extension other than `.mhskel` | [`read_gltf`] |
 //! | Wavefront OBJ | first statement (after `#` comments) `v`, `vt`, `vn`, `f`, `o`, `g`, `s`, `mtllib`, `usemtl`, ...; or a comment-only head and the extension `.obj` | [`read_obj`] (mesh only) |
 //! | MakeHuman rig | an OBJ with exactly one `*.mhskel` in its folder (or [`CharacterOptions::skeleton`]); or a `.mhskel` (JSON) given directly, its `base.obj` beside it | [`load_makehuman`](crate::character::load_makehuman) |
@@ -21,14 +22,14 @@
 //! skeleton. An Acclaim motion takes both files, in either order.
 //!
 //! Errors: a missing file is [`Error::Io`] with [`std::io::ErrorKind::NotFound`], checked before
-//! anything is read; content no reader takes (FBX, an empty file, unknown bytes, a motion given
+//! anything is read; content no reader takes (an empty file, unknown bytes, a motion given
 //! as a character or the reverse) is [`Error::Parse`] naming the file and what was seen (the
 //! first bytes, escaped); an ASF without its AMC, or options that do not fit the file, are
 //! [`Error::Invalid`].
 
 use std::path::{Path, PathBuf};
 
-use crate::character::{read_gltf, read_obj, Animation, Character, Scene};
+use crate::character::{read_fbx, read_gltf, read_obj, Animation, Character, Scene};
 use crate::error::{Error, Result};
 use crate::motion::asf::Asf;
 use crate::motion::{acclaim_to_bvh, read_acclaim, read_bvh, AcclaimOptions, BvhLayout, Motion};
@@ -66,6 +67,8 @@ pub enum CharacterFormat {
     Glb,
     /// glTF JSON.
     Gltf,
+    /// FBX, binary or ASCII.
+    Fbx,
     /// A bare Wavefront OBJ mesh.
     Obj,
     /// A MakeHuman base mesh, skeleton and weights.
@@ -77,7 +80,7 @@ pub enum CharacterFormat {
 pub struct LoadedCharacter {
     /// The mesh, rig and weights.
     pub character: Character,
-    /// The file's animations on the character's skeleton, in file order (glTF only).
+    /// The file's animations on the character's skeleton, in file order (glTF and FBX).
     pub animations: Vec<Animation>,
     /// The format the bytes showed.
     pub format: CharacterFormat,
@@ -139,7 +142,7 @@ pub struct LoadedMotion {
 ///
 /// # Errors
 /// [`Error::Io`] (`NotFound`) for a missing file, the mesh, skeleton or weights of a rig
-/// included; [`Error::Parse`] for content no character reader takes (FBX, an empty file, a
+/// included; [`Error::Parse`] for content no character reader takes (an empty file, a
 /// motion, unknown bytes: the message shows the first bytes) and for the readers' own errors;
 /// [`Error::Invalid`] for MakeHuman options given with a glTF file, or a folder holding
 /// several `.mhskel` files and none chosen.
@@ -169,12 +172,17 @@ pub fn load_character(path: impl AsRef<Path>, options: &CharacterOptions) -> Res
             0,
             format!("this is {}, not a character (load it with load_motion)", content.describe()),
         )),
-        Content::Fbx => Err(Error::parse(
-            path.display().to_string(),
-            0,
-            "FBX is not supported: convert the character to glTF (.glb), e.g. with Blender's glTF exporter",
-        )),
-        _ => Err(unknown(path, &head, content, "a character file (glTF .glb/.gltf, OBJ, MakeHuman .mhskel)")),
+        Content::Fbx => {
+            if options.skeleton.is_some() || options.weights.is_some() {
+                return Err(Error::invalid(
+                    path.display().to_string(),
+                    "the skeleton and weights options are for a MakeHuman .obj or .mhskel, not an FBX file",
+                ));
+            }
+            let scene = read_fbx(path)?;
+            Ok(LoadedCharacter { character: scene.character, animations: scene.animations, format: CharacterFormat::Fbx, warnings: scene.warnings, files: vec![path.to_path_buf()] })
+        }
+        _ => Err(unknown(path, &head, content, "a character file (glTF .glb/.gltf, FBX, OBJ, MakeHuman .mhskel)")),
     }
 }
 
@@ -265,12 +273,43 @@ pub fn load_motion<P: AsRef<Path>>(paths: &[P], options: &MotionOptions) -> Resu
     }
 }
 
+/// An FBX file's animation stack as a motion on the file's skeleton: the stack named
+/// `animation`, else the first. `fps` resamples nothing; it only overrides the frame rate the
+/// stack was sampled at (the file's `TimeMode`), as [`MotionOptions::fps`] does for BVH.
+///
+/// # Errors
+/// [`Error::Io`] for a missing file, [`Error::Parse`] for an unreadable file, one without
+/// animation stacks, or no stack called `animation` (the message lists the stacks);
+/// [`Error::Invalid`] for an `fps` that is not a positive finite number.
+pub fn fbx_motion(path: &Path, animation: Option<&str>, fps: Option<f64>) -> Result<Motion> {
+    if let Some(fps) = fps {
+        if !(fps.is_finite() && fps > 0.0) {
+            return Err(Error::invalid("fps", format!("{fps} is not a positive frame rate")));
+        }
+    }
+    require_file(path, "motion")?;
+    let scene = read_fbx(path)?;
+    let names: Vec<&str> = scene.animations.iter().map(|a| a.name.as_str()).collect();
+    let found = match animation {
+        Some(name) => scene.animations.iter().position(|a| a.name == name).ok_or_else(|| {
+            Error::parse(path.display().to_string(), 0, format!("no animation stack '{name}' (the file has: {})", names.join(", ")))
+        })?,
+        None if names.is_empty() => return Err(Error::parse(path.display().to_string(), 0, "the file has no animation stacks")),
+        None => 0,
+    };
+    let mut motion = scene.animations.into_iter().nth(found).map(|a| a.motion).expect("index found above");
+    if let Some(fps) = fps {
+        motion.fps = fps;
+    }
+    Ok(motion)
+}
+
 /// What a file is, as [`load_character`] and [`load_motion`] would judge it, without reading
 /// more than its head: for front ends that sort a list of files (an `.asf` takes the `.amc`
 /// that follows it).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FileKind {
-    /// A character file (glTF, OBJ, a MakeHuman skeleton).
+    /// A character file (glTF, FBX, OBJ, a MakeHuman skeleton).
     Character,
     /// A BVH motion.
     Bvh,
@@ -291,7 +330,7 @@ pub fn recognise(path: impl AsRef<Path>) -> Result<FileKind> {
     let content = sniff(&head);
     let by_extension = |ext: &str| has_extension(path, ext);
     match content {
-        Content::Glb | Content::Json | Content::Obj => Ok(FileKind::Character),
+        Content::Glb | Content::Json | Content::Obj | Content::Fbx => Ok(FileKind::Character),
         Content::Bvh => Ok(FileKind::Bvh),
         Content::Asf => Ok(FileKind::Asf),
         Content::Amc => Ok(FileKind::Amc),
@@ -299,8 +338,7 @@ pub fn recognise(path: impl AsRef<Path>) -> Result<FileKind> {
         Content::Comments if by_extension("bvh") => Ok(FileKind::Bvh),
         Content::Comments if by_extension("asf") => Ok(FileKind::Asf),
         Content::Comments if by_extension("amc") => Ok(FileKind::Amc),
-        Content::Fbx => Err(Error::parse(path.display().to_string(), 0, "FBX is not supported: convert the file to glTF (.glb), e.g. with Blender's glTF exporter")),
-        _ => Err(unknown(path, &head, content, "a character or motion file (glTF, OBJ, MakeHuman, BVH, Acclaim .asf/.amc)")),
+        _ => Err(unknown(path, &head, content, "a character or motion file (glTF, FBX, OBJ, MakeHuman, BVH, Acclaim .asf/.amc)")),
     }
 }
 
@@ -317,7 +355,7 @@ fn motion_kind(path: &Path) -> Result<Content> {
         Content::Glb | Content::Json | Content::Obj | Content::Fbx => Err(Error::parse(
             path.display().to_string(),
             0,
-            format!("this is {}, not a motion (characters load with load_character, glTF animations with them)", content.describe()),
+            format!("this is {}, not a motion (characters load with load_character, glTF and FBX animations with them)", content.describe()),
         )),
         _ => Err(unknown(path, &head, content, "a motion file (BVH, Acclaim .asf/.amc)")),
     }

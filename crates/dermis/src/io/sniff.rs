@@ -25,7 +25,8 @@ pub(super) enum Content {
     Amc,
     /// First statement an OBJ one (`v`, `vt`, `vn`, `f`, `o`, `g`, `s`, `mtllib`, `usemtl`, ...).
     Obj,
-    /// `Kaydara FBX Binary` magic, or the `; FBX` comment that opens an ASCII FBX.
+    /// `Kaydara FBX Binary` magic, or an ASCII FBX: the `; FBX` comment that opens one, or a
+    /// first statement `FBXHeaderExtension:` (after `;` comments).
     Fbx,
     /// No bytes at all.
     Empty,
@@ -78,7 +79,7 @@ pub(super) fn sniff(head: &[u8]) -> Content {
     if text.first() == Some(&b'{') {
         return Content::Json;
     }
-    if text.starts_with(b"; FBX") {
+    if text.starts_with(b"; FBX") || ascii_fbx(text) {
         return Content::Fbx;
     }
     if text.len() >= 9 && text[..9].eq_ignore_ascii_case(b"HIERARCHY") {
@@ -112,6 +113,23 @@ pub(super) fn sniff(head: &[u8]) -> Content {
     }
 }
 
+/// Whether `text`'s first statement after `;` comment lines is `FBXHeaderExtension:` (an ASCII
+/// FBX whose exporter wrote no `; FBX` banner).
+fn ascii_fbx(text: &[u8]) -> bool {
+    let mut rest = text;
+    loop {
+        let start = rest.iter().position(|b| !b.is_ascii_whitespace()).unwrap_or(rest.len());
+        rest = &rest[start..];
+        if rest.first() != Some(&b';') {
+            return rest.starts_with(b"FBXHeaderExtension:");
+        }
+        match rest.iter().position(|&b| b == b'\n') {
+            Some(end) => rest = &rest[end..],
+            None => return false,
+        }
+    }
+}
+
 /// The first bytes of `head`, escaped and quoted for a message: `"\x00\x01garbage"…`.
 pub(super) fn show_bytes(head: &[u8]) -> String {
     const SHOWN: usize = 24;
@@ -134,6 +152,10 @@ mod tests {
         assert_eq!(sniff(b"1\nroot 0 0 0 0 0 0\n"), Content::Amc);
         assert_eq!(sniff(b"# made by hand\n\nv 0 0 0\n"), Content::Obj);
         assert_eq!(sniff(b"Kaydara FBX Binary  \x00"), Content::Fbx);
+        assert_eq!(sniff(b"; FBX 7.4.0 project file\n; ----\nFBXHeaderExtension:  {\n"), Content::Fbx);
+        assert_eq!(sniff(b"; exported by a tool\n\n; more\nFBXHeaderExtension:  {\n"), Content::Fbx);
+        assert_eq!(sniff(b"FBXHeaderExtension:  {\n\tFBXHeaderVersion: 1003\n"), Content::Fbx);
+        assert_eq!(sniff(b"; a comment\nsomething else\n"), Content::Unknown);
         assert_eq!(sniff(b""), Content::Empty);
         assert_eq!(sniff(b"# only a comment\n"), Content::Comments);
         assert_eq!(sniff(b"\x00\x01\x02garbage"), Content::Unknown);
