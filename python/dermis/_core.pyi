@@ -459,7 +459,7 @@ def load_character(
     weights: str | os.PathLike[str] | None = None,
     mesh_only: bool = False,
 ) -> Character:
-    """Load ``.glb``/``.gltf``/``.obj``; MakeHuman: ``.obj`` plus ``skeleton=.mhskel``, ``weights=.mhw``.
+    """Load ``.glb``/``.gltf``/``.fbx``/``.obj``; MakeHuman: ``.obj`` plus ``skeleton=.mhskel``, ``weights=.mhw``.
 
     ``mesh_only``: read an ``.obj`` as a bare mesh even when a rig lies beside it."""
 

@@ -191,7 +191,8 @@ impl PyCharacter {
 /// Parameters
 /// ----------
 /// path : str or os.PathLike
-///     ``.glb``/``.gltf`` (mesh, rig, weights, animations), ``.obj`` (a mesh; a MakeHuman base
+///     ``.glb``/``.gltf`` or ``.fbx`` (binary or ASCII; mesh, rig, weights, animations: the
+///     character keeps the first), ``.obj`` (a mesh; a MakeHuman base
 ///     mesh binds to the one ``.mhskel`` beside it), or a MakeHuman ``.mhskel``.
 /// skeleton : str or os.PathLike, optional
 ///     MakeHuman ``.mhskel`` to bind an ``.obj`` to (default: the one beside it).
