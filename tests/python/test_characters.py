@@ -175,7 +175,7 @@ def test_bad_input_names_the_element(tmp_path):
         dermis.load_character(gltf)
     fbx = tmp_path / "x.fbx"
     fbx.write_bytes(b"Kaydara FBX Binary  \x00\x1a\x00" + bytes(64))
-    with pytest.raises(dermis.ParseError, match=r"x\.fbx: not a readable FBX file"):
+    with pytest.raises(dermis.ParseError, match=r"x\.fbx: no mesh"):
         dermis.load_character(fbx)
     with pytest.raises(FileNotFoundError, match="no such character file"):
         dermis.load_character(tmp_path / "missing.obj")

@@ -204,7 +204,7 @@ fn flipped_bytes_never_panic() {
 #[test]
 fn empty_and_garbage_files_are_parse_errors() {
     let dir = tempfile::tempdir().unwrap();
-    for (name, bytes) in [("empty.fbx", &b""[..]), ("garbage.fbx", b"\x00\x01\x02 not an fbx at all"), ("header_only.fbx", b"Kaydara FBX Binary  \x00\x1a\x00\xe8\x1c\x00\x00")] {
+    for (name, bytes) in [("empty.fbx", &b""[..]), ("garbage.fbx", b"\x00\x01\x02 not an fbx at all"), ("header_only.fbx", b"Kaydara FBX Binary  \x00\x1a\x00\xe8\x1c\x00\x00"), ("zeros.fbx", &[b"Kaydara FBX Binary  \x00\x1a\x00".as_slice(), &[0u8; 64]].concat())] {
         let path = dir.path().join(name);
         std::fs::write(&path, bytes).unwrap();
         assert!(matches!(read_fbx(&path), Err(Error::Parse { .. })), "{name}");

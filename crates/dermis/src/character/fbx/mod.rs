@@ -93,6 +93,9 @@ pub fn read_fbx_bytes(bytes: &[u8], folder: Option<&Path>, file: &str, name: &st
     let rig = Rig::build(scene, file, &mut warnings)?;
     let shading = shading::read(scene, folder, &mut warnings);
     let built = mesh::build(scene, &rig, file, &mut warnings)?;
+    if built.mesh.faces.is_empty() {
+        return Err(Error::parse(file, 0, format!("no mesh: the file's {} mesh nodes hold no triangles", scene.meshes.len())));
+    }
     let weights = if rig.skeleton.is_empty() { None } else { Some(built.weights) };
     let mut character = Character::new(name, built.mesh, rig.skeleton.clone(), rig.inverse_bind.clone(), weights);
     character.parts = built.parts;
