@@ -63,7 +63,8 @@ fn cesium_man_loads_with_its_animation() {
 }
 
 /// Every glTF file of the corpus loads, the animation library without a mesh
-/// (`Med_General.glb`) included (tests/corpus.rs checks what each holds). The FBX is refused.
+/// (`Med_General.glb`) included (tests/corpus.rs checks what each holds). The FBX loads
+/// through the FBX reader.
 #[test]
 fn corpus_characters_load_or_are_refused_clearly() {
     let dir = common::data_dir().join("characters/corpus");
@@ -81,8 +82,17 @@ fn corpus_characters_load_or_are_refused_clearly() {
         assert_eq!(c.format, expected);
     }
     let fbx = dir.join("quaternius_male_casual_fbx/Male_Casual.fbx");
-    let e = parse_message(character(&fbx).unwrap_err());
-    assert!(e.contains("Male_Casual.fbx") && e.contains("FBX is not supported"), "{e}");
+    let c = character(&fbx).unwrap();
+    assert_eq!(c.format, CharacterFormat::Fbx);
+    assert_eq!((c.character.skeleton.len(), c.animations.len()), (42, 11));
+    assert_eq!(dermis::io::recognise(&fbx).unwrap(), dermis::io::FileKind::Character);
+    let options = |name: &str| MotionOptions { animation: Some(name.to_string()), ..Default::default() };
+    let walk = load_motion(&[&fbx], &options("HumanArmature|Man_Walk")).unwrap();
+    assert_eq!((walk.format, walk.motion.fps, walk.motion.skeleton.len()), (dermis::io::MotionFormat::Fbx, 24.0, 42));
+    let e = load_motion(&[&fbx], &options("Dance")).unwrap_err().to_string();
+    assert!(e.contains("no animation named 'Dance'") && e.contains("Man_Walk"), "{e}");
+    let at_30 = load_motion(&[&fbx], &MotionOptions { fps: Some(30.0), ..options("HumanArmature|Man_Walk") }).unwrap();
+    assert!((at_30.motion.duration() - walk.motion.duration()).abs() < 1.0 / 24.0, "{} vs {}", at_30.motion.duration(), walk.motion.duration());
 }
 
 #[test]

@@ -9,6 +9,7 @@
 //! | format | recognised by | reader |
 //! |---|---|---|
 //! | binary glTF | the magic `glTF` at byte 0 | [`read_gltf`] |
+//! | FBX (binary 7.x or ASCII) | the magic `Kaydara FBX Binary` at byte 0; or text opening with a `; FBX` comment, or whose first statement is `FBXHeaderExtension:` | [`read_fbx`] (mesh, rig, weights, materials, every animation stack) |
 //! | glTF JSON (`.gltf`, external or data-URI buffers) | first non-blank byte `{`, and an extension other than `.mhskel` | [`read_gltf`] |
 //! | Wavefront OBJ | first statement (after `#` comments) `v`, `vt`, `vn`, `f`, `o`, `g`, `s`, `mtllib`, `usemtl`, ...; or a comment-only head and the extension `.obj` | [`read_obj`] (mesh only) |
 //! | MakeHuman rig | an OBJ with exactly one `*.mhskel` in its folder (or [`CharacterOptions::skeleton`]); or a `.mhskel` (JSON) given directly, its `base.obj` beside it | [`load_makehuman`](crate::character::load_makehuman) |
@@ -22,14 +23,14 @@
 //! skeleton. An Acclaim motion takes both files, in either order.
 //!
 //! Errors: a missing file is [`Error::Io`] with [`std::io::ErrorKind::NotFound`], checked before
-//! anything is read; content no reader takes (FBX, an empty file, unknown bytes, a motion given
+//! anything is read; content no reader takes (an empty file, unknown bytes, a motion given
 //! as a character or the reverse) is [`Error::Parse`] naming the file and what was seen (the
 //! first bytes, escaped); an ASF without its AMC, or options that do not fit the file, are
 //! [`Error::Invalid`].
 
 use std::path::{Path, PathBuf};
 
-use crate::character::{read_gltf, read_gltf_at, read_obj, Animation, Character, Scene};
+use crate::character::{read_fbx, read_gltf, read_gltf_at, read_obj, Animation, Character, Scene};
 use crate::error::{Error, Result};
 use crate::motion::asf::Asf;
 use crate::motion::{acclaim_to_bvh, read_acclaim, read_bvh, AcclaimOptions, BvhLayout, Motion};
@@ -67,6 +68,8 @@ pub enum CharacterFormat {
     Glb,
     /// glTF JSON.
     Gltf,
+    /// FBX, binary or ASCII.
+    Fbx,
     /// A bare Wavefront OBJ mesh.
     Obj,
     /// A MakeHuman base mesh, skeleton and weights.
@@ -78,7 +81,7 @@ pub enum CharacterFormat {
 pub struct LoadedCharacter {
     /// The mesh, rig and weights.
     pub character: Character,
-    /// The file's animations on the character's skeleton, in file order (glTF only).
+    /// The file's animations on the character's skeleton, in file order (glTF and FBX).
     pub animations: Vec<Animation>,
     /// The format the bytes showed.
     pub format: CharacterFormat,
@@ -122,6 +125,8 @@ pub enum MotionFormat {
     Acclaim,
     /// One animation of a glTF file (`.gltf`, `.glb`, `.vrm`), on the file's skeleton.
     Gltf,
+    /// One animation stack of an FBX file, on the file's skeleton.
+    Fbx,
 }
 
 /// What [`load_motion`] returns.
@@ -149,7 +154,7 @@ pub struct LoadedMotion {
 ///
 /// # Errors
 /// [`Error::Io`] (`NotFound`) for a missing file, the mesh, skeleton or weights of a rig
-/// included; [`Error::Parse`] for content no character reader takes (FBX, an empty file, a
+/// included; [`Error::Parse`] for content no character reader takes (an empty file, a
 /// motion, unknown bytes: the message shows the first bytes) and for the readers' own errors;
 /// [`Error::Invalid`] for MakeHuman options given with a glTF file, or a folder holding
 /// several `.mhskel` files and none chosen.
@@ -179,12 +184,17 @@ pub fn load_character(path: impl AsRef<Path>, options: &CharacterOptions) -> Res
             0,
             format!("this is {}, not a character (load it with load_motion)", content.describe()),
         )),
-        Content::Fbx => Err(Error::parse(
-            path.display().to_string(),
-            0,
-            "FBX is not supported: convert the character to glTF (.glb), e.g. with Blender's glTF exporter",
-        )),
-        _ => Err(unknown(path, &head, content, "a character file (glTF .glb/.gltf, OBJ, MakeHuman .mhskel)")),
+        Content::Fbx => {
+            if options.skeleton.is_some() || options.weights.is_some() {
+                return Err(Error::invalid(
+                    path.display().to_string(),
+                    "the skeleton and weights options are for a MakeHuman .obj or .mhskel, not an FBX file",
+                ));
+            }
+            let scene = read_fbx(path)?;
+            Ok(LoadedCharacter { character: scene.character, animations: scene.animations, format: CharacterFormat::Fbx, warnings: scene.warnings, files: vec![path.to_path_buf()] })
+        }
+        _ => Err(unknown(path, &head, content, "a character file (glTF .glb/.gltf, FBX, OBJ, MakeHuman .mhskel)")),
     }
 }
 
@@ -235,11 +245,20 @@ pub fn load_motion<P: AsRef<Path>>(paths: &[P], options: &MotionOptions) -> Resu
         require_file(p, "motion")?;
     }
     let kinds: Vec<Content> = paths.iter().map(|p| motion_kind(p)).collect::<Result<_>>()?;
-    if options.animation.is_some() && !matches!(kinds.as_slice(), [Content::Glb | Content::Json]) {
-        return Err(Error::invalid("animation", "names a glTF clip: give one .gltf, .glb or .vrm file"));
+    if options.animation.is_some() && !matches!(kinds.as_slice(), [Content::Glb | Content::Json | Content::Fbx]) {
+        return Err(Error::invalid("animation", "names a clip of a glTF or FBX file: give one .gltf, .glb, .vrm or .fbx file"));
     }
     match (paths.as_slice(), kinds.as_slice()) {
-        ([gltf], [Content::Glb | Content::Json]) => gltf_motion(gltf, options),
+        ([gltf], [Content::Glb | Content::Json]) => clip_motion(gltf, read_gltf_at(gltf, options.fps)?, MotionFormat::Gltf, options),
+        ([fbx], [Content::Fbx]) => {
+            let mut scene = read_fbx(fbx)?;
+            if let Some(fps) = options.fps {
+                for clip in &mut scene.animations {
+                    clip.motion = clip.motion.resample(fps)?;
+                }
+            }
+            clip_motion(fbx, scene, MotionFormat::Fbx, options)
+        }
         (_, [Content::Glb | Content::Json, _] | [_, Content::Glb | Content::Json]) => Err(Error::invalid(
             "load_motion",
             "a glTF motion is one file: give the .gltf, .glb or .vrm alone",
@@ -291,9 +310,8 @@ pub fn load_motion<P: AsRef<Path>>(paths: &[P], options: &MotionOptions) -> Resu
     }
 }
 
-/// One clip of a glTF file: the named one, or the first.
-fn gltf_motion(path: &Path, options: &MotionOptions) -> Result<LoadedMotion> {
-    let scene = read_gltf_at(path, options.fps)?;
+/// One clip of a glTF or FBX file's scene: the one `options.animation` names, or the first.
+fn clip_motion(path: &Path, scene: Scene, format: MotionFormat, options: &MotionOptions) -> Result<LoadedMotion> {
     let mut warnings = scene.warnings;
     let names: Vec<String> = scene.animations.iter().map(|a| format!("'{}'", a.name)).collect();
     let mut animations = scene.animations;
@@ -315,7 +333,7 @@ fn gltf_motion(path: &Path, options: &MotionOptions) -> Result<LoadedMotion> {
     };
     let motion = animations.swap_remove(at).motion;
     let layout = BvhLayout::default_for(&motion);
-    Ok(LoadedMotion { motion, format: MotionFormat::Gltf, layout, warnings, asf: None, unit_scale: 1.0, files: vec![path.to_path_buf()] })
+    Ok(LoadedMotion { motion, format, layout, warnings, asf: None, unit_scale: 1.0, files: vec![path.to_path_buf()] })
 }
 
 /// What a file is, as [`load_character`] and [`load_motion`] would judge it, without reading
@@ -323,7 +341,7 @@ fn gltf_motion(path: &Path, options: &MotionOptions) -> Result<LoadedMotion> {
 /// that follows it).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FileKind {
-    /// A character file (glTF, OBJ, a MakeHuman skeleton).
+    /// A character file (glTF, FBX, OBJ, a MakeHuman skeleton).
     Character,
     /// A BVH motion.
     Bvh,
@@ -344,7 +362,7 @@ pub fn recognise(path: impl AsRef<Path>) -> Result<FileKind> {
     let content = sniff(&head);
     let by_extension = |ext: &str| has_extension(path, ext);
     match content {
-        Content::Glb | Content::Json | Content::Obj => Ok(FileKind::Character),
+        Content::Glb | Content::Json | Content::Obj | Content::Fbx => Ok(FileKind::Character),
         Content::Bvh => Ok(FileKind::Bvh),
         Content::Asf => Ok(FileKind::Asf),
         Content::Amc => Ok(FileKind::Amc),
@@ -352,28 +370,27 @@ pub fn recognise(path: impl AsRef<Path>) -> Result<FileKind> {
         Content::Comments if by_extension("bvh") => Ok(FileKind::Bvh),
         Content::Comments if by_extension("asf") => Ok(FileKind::Asf),
         Content::Comments if by_extension("amc") => Ok(FileKind::Amc),
-        Content::Fbx => Err(Error::parse(path.display().to_string(), 0, "FBX is not supported: convert the file to glTF (.glb), e.g. with Blender's glTF exporter")),
-        _ => Err(unknown(path, &head, content, "a character or motion file (glTF, OBJ, MakeHuman, BVH, Acclaim .asf/.amc)")),
+        _ => Err(unknown(path, &head, content, "a character or motion file (glTF, FBX, OBJ, MakeHuman, BVH, Acclaim .asf/.amc)")),
     }
 }
 
-/// Which motion file `path` is: BVH, ASF, AMC or glTF, by its bytes (by its extension when
+/// Which motion file `path` is: BVH, ASF, AMC, glTF or FBX, by its bytes (by its extension when
 /// its head is all comments).
 fn motion_kind(path: &Path) -> Result<Content> {
     let head = read_head(path)?;
     let content = sniff(&head);
     match content {
-        Content::Bvh | Content::Asf | Content::Amc | Content::Glb => Ok(content),
+        Content::Bvh | Content::Asf | Content::Amc | Content::Glb | Content::Fbx => Ok(content),
         Content::Json if !has_extension(path, "mhskel") => Ok(content),
         Content::Comments if has_extension(path, "bvh") => Ok(Content::Bvh),
         Content::Comments if has_extension(path, "asf") => Ok(Content::Asf),
         Content::Comments if has_extension(path, "amc") => Ok(Content::Amc),
-        Content::Json | Content::Obj | Content::Fbx => Err(Error::parse(
+        Content::Json | Content::Obj => Err(Error::parse(
             path.display().to_string(),
             0,
             format!("this is {}, not a motion (characters load with load_character)", content.describe()),
         )),
-        _ => Err(unknown(path, &head, content, "a motion file (BVH, Acclaim .asf/.amc, glTF .gltf/.glb/.vrm)")),
+        _ => Err(unknown(path, &head, content, "a motion file (BVH, Acclaim .asf/.amc, glTF .gltf/.glb/.vrm, FBX)")),
     }
 }
 
