@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 
 use dermis::character::procedural::{procedural_character as build_character, procedural_skeleton};
 use dermis::character::range_of_motion::range_of_motion as build_range_of_motion;
-use dermis::retarget::{auto_joint_map, read_joint_map, retarget_with_options, JointMap, RetargetOptions, Retargeted};
+use dermis::retarget::{joint_map_for, read_joint_map, retarget_with_options, JointMap, RetargetOptions, Retargeted};
 use numpy::{IntoPyArray, PyArray4};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -185,7 +185,7 @@ impl PyRetargeted {
 #[pyo3(signature = (motion, character, mapping=None, floor_contact=true))]
 fn retarget<'py>(py: Python<'py>, motion: &PyMotion, character: &PyCharacter, mapping: Option<&Bound<'py, PyAny>>, floor_contact: bool) -> PyResult<PyRetargeted> {
     let map = match mapping {
-        None => auto_joint_map(&character.inner.skeleton, &motion.inner.skeleton).map_err(to_py_err)?,
+        None => joint_map_for(&character.inner, &motion.inner.skeleton).map_err(to_py_err)?,
         Some(m) if m.is_instance_of::<PyDict>() => {
             let pairs: BTreeMap<String, String> = m.extract()?;
             JointMap { pairs: pairs.into_iter().collect(), source: "user".to_string() }

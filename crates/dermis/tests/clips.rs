@@ -271,7 +271,7 @@ fn check_against_closed_form(m: &dermis::motion::Motion) {
 
 #[test]
 fn a_clip_keeps_the_union_of_its_keys() {
-    let scene = read_gltf_bytes(&three_interpolations(), None, "t.gltf", "t").unwrap();
+    let scene = read_gltf_bytes(&three_interpolations(), None, "t.gltf", "t", &Default::default()).unwrap();
     let m = &scene.animations[0].motion;
     let want: Vec<f64> = [0.0f32, 0.1, 0.2, 0.35].iter().map(|&x| x as f64).collect();
     assert_eq!(m.times.as_deref(), Some(&want[..]));
@@ -306,7 +306,7 @@ fn resampling_at_a_rate_is_exact_and_ends_on_the_last_key() {
 #[test]
 fn a_keyed_motion_writes_bvh_at_its_rate() {
     // Keys at 0, 0.1, 0.2 and 0.35 s: nominal 10 fps, so BVH gets 0, 0.1, 0.2, 0.3 s.
-    let scene = read_gltf_bytes(&three_interpolations(), None, "t.gltf", "t").unwrap();
+    let scene = read_gltf_bytes(&three_interpolations(), None, "t.gltf", "t", &Default::default()).unwrap();
     let m = &scene.animations[0].motion;
     assert!(m.times.is_some());
     assert_eq!(m.fps, 10.0);

@@ -19,11 +19,11 @@ use std::time::Instant;
 
 use glam::{DMat4, Mat4, Vec3};
 
-use crate::character::Character;
+use crate::character::{Character, PartKind};
 use crate::error::{Error, Result};
 use crate::metrics::{deformation_report, joints_of_interest, BoundMesh, DeformationReport, JointSpec, ReportOptions};
 use crate::motion::Motion;
-use crate::retarget::{auto_joint_map, retarget_with_options, JointMap, RetargetOptions, Retargeted};
+use crate::retarget::{joint_map_for, retarget_with_options, JointMap, RetargetOptions, Retargeted};
 use crate::skinning::{self, Skinner};
 use crate::weights::{self, WeightOptions, Weights};
 
@@ -79,7 +79,8 @@ impl Frames {
 /// Options of [`animate`].
 #[derive(Debug, Clone)]
 pub struct AnimateOptions {
-    /// Character joint → motion joint; `None`: chosen by [`auto_joint_map`].
+    /// Character joint → motion joint; `None`: chosen by [`joint_map_for`] (the file's humanoid
+    /// map, else name presets).
     pub map: Option<JointMap>,
     /// Where the weights come from.
     pub weights: WeightSource,
@@ -214,6 +215,34 @@ pub fn default_weight_method(character: &Character) -> weights::Method {
     }
 }
 
+/// Computed weights know nothing of parts: a rigid part (a mesh the file hangs on one joint)
+/// keeps weight 1 on its joint, as the file binds it.
+fn hold_rigid_parts(character: &Character, weights: &mut Weights) {
+    for part in &character.parts {
+        if let PartKind::Rigid { joint } = part.kind {
+            for v in part.vertices.clone() {
+                let row = v * weights.k..(v + 1) * weights.k;
+                weights.indices[row.clone()].fill(joint as u32);
+                weights.values[row.clone()].fill(0.0);
+                weights.values[row.start] = 1.0;
+            }
+        }
+    }
+}
+
+/// Static parts (unskinned meshes outside the joint hierarchy) stay at rest in every frame.
+fn pin_static_parts(character: &Character, rest: &[[f32; 3]], posed: &mut [[f32; 3]]) {
+    let n = rest.len();
+    if n == 0 {
+        return;
+    }
+    for range in character.static_vertices() {
+        for frame in posed.chunks_exact_mut(n) {
+            frame[range.clone()].copy_from_slice(&rest[range.clone()]);
+        }
+    }
+}
+
 /// The main job: `motion` on `character` (module docs). `progress(done, total)` is called
 /// during long weight solves.
 ///
@@ -249,7 +278,7 @@ pub fn animate(
     let (map, retargeted) = timed(&mut timings, "retarget", || {
         let map = match &options.map {
             Some(m) => m.clone(),
-            None => auto_joint_map(&character.skeleton, &motion.skeleton)?,
+            None => joint_map_for(character, &motion.skeleton)?,
         };
         let r = retarget_with_options(motion, character, &map, &options.retarget)?;
         Ok((map, r))
@@ -262,7 +291,8 @@ pub fn animate(
                 WeightSource::Method(m) => *m,
                 _ => default_weight_method(character),
             };
-            let w = timed(&mut timings, "weights", || weights::compute_character_weights(character, method, &options.weight_options, progress))?;
+            let mut w = timed(&mut timings, "weights", || weights::compute_character_weights(character, method, &options.weight_options, progress))?;
+            hold_rigid_parts(character, &mut w);
             (Some(method), w)
         }
     };
@@ -285,6 +315,7 @@ pub fn animate(
         };
         let mut posed = vec![[0.0f32; 3]; frames.len() * n];
         skinner.skin_batch(&palettes, &mut posed, None)?;
+        pin_static_parts(character, &rest, &mut posed);
         Ok(posed)
     })?;
 

@@ -83,7 +83,7 @@ use crate::motion::Motion;
 use crate::skeleton::{forward_kinematics, Skeleton};
 
 pub use contact::CONTACT_SMOOTHING_S;
-pub use presets::{auto_joint_map, parse_joint_map, read_joint_map, JointMap};
+pub use presets::{auto_joint_map, joint_map_for, parse_joint_map, read_joint_map, JointMap};
 
 /// A primary bone: character joints `(joint, child)` driven by motion joints `(joint, child)`.
 #[derive(Debug, Clone, Copy, PartialEq)]

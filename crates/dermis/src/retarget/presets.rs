@@ -20,6 +20,7 @@
 use std::collections::HashSet;
 use std::path::Path;
 
+use crate::character::Character;
 use crate::error::{Error, Result};
 use crate::skeleton::Skeleton;
 
@@ -180,6 +181,63 @@ pub fn auto_joint_map(character: &Skeleton, motion: &Skeleton) -> Result<JointMa
         pairs.push((character.names[t].clone(), motion.names[s].clone()));
     }
     Ok(JointMap { pairs, source: format!("{} -> {}", sp.name, tp.name) })
+}
+
+/// dermis's role for each VRM humanoid bone (VRM 0.x and 1.0 share the names, except the
+/// thumb's first bone: `ThumbProximal` in 0.x, `ThumbMetacarpal` in 1.0).
+pub const VRM_ROLES: &[(&str, &str)] = &[
+    ("hips", "hips"),
+    ("spine", "spine_lower"),
+    ("chest", "spine_upper"),
+    ("upperChest", "chest"),
+    ("neck", "neck_lower"),
+    ("head", "head"),
+    ("leftUpperLeg", "upleg.L"),
+    ("leftLowerLeg", "leg.L"),
+    ("leftFoot", "foot.L"),
+    ("leftToes", "toe.L"),
+    ("leftShoulder", "clavicle.L"),
+    ("leftUpperArm", "arm.L"),
+    ("leftLowerArm", "forearm.L"),
+    ("leftHand", "wrist.L"),
+    ("leftMiddleProximal", "hand.L"),
+    ("leftMiddleIntermediate", "fingers.L"),
+    ("leftThumbMetacarpal", "thumb.L"),
+    ("leftThumbProximal", "thumb.L"),
+    ("rightUpperLeg", "upleg.R"),
+    ("rightLowerLeg", "leg.R"),
+    ("rightFoot", "foot.R"),
+    ("rightToes", "toe.R"),
+    ("rightShoulder", "clavicle.R"),
+    ("rightUpperArm", "arm.R"),
+    ("rightLowerArm", "forearm.R"),
+    ("rightHand", "wrist.R"),
+    ("rightMiddleProximal", "hand.R"),
+    ("rightMiddleIntermediate", "fingers.R"),
+    ("rightThumbMetacarpal", "thumb.R"),
+    ("rightThumbProximal", "thumb.R"),
+];
+
+/// The joint map for `character` driven by `motion`: through the character's own humanoid
+/// map when its file has one (VRM: role → joint, so any naming works), else by name presets
+/// ([`auto_joint_map`]). The motion's joints are always found by preset.
+pub fn joint_map_for(character: &Character, motion: &Skeleton) -> Result<JointMap> {
+    if character.humanoid.is_empty() {
+        return auto_joint_map(&character.skeleton, motion);
+    }
+    let source = best_preset(motion).ok_or_else(|| Error::retarget("the motion skeleton matches no built-in rig; pass a joint map"))?.0;
+    let source_roles = source.roles();
+    let mut pairs = Vec::new();
+    let mut used = HashSet::new();
+    for (vrm_role, joint) in &character.humanoid {
+        let Some(&(_, role)) = VRM_ROLES.iter().find(|(v, _)| v == vrm_role) else { continue };
+        let Some((_, source_name)) = source_roles.iter().find(|(r, _)| r == role) else { continue };
+        let Some(s) = find_joint(motion, source_name) else { continue };
+        if character.skeleton.index_of(joint).is_some() && used.insert(role) {
+            pairs.push((joint.clone(), motion.names[s].clone()));
+        }
+    }
+    Ok(JointMap { pairs, source: format!("{} -> humanoid map of the file", source.name) })
 }
 
 /// Parses a user joint map `{"character_joint": "motion_joint", ...}`; `file` names the source
