@@ -18,6 +18,9 @@ __all__ = [
     "Skeleton",
     "Weights",
     "Motion",
+    "Part",
+    "Material",
+    "Image",
     "load_motion",
     "recognise",
     "sample_motion",
@@ -456,8 +459,31 @@ class Character:
     def weights(self) -> Weights | None:
         """The authored (painted) weights, or None."""
     @property
+    def animations(self) -> dict[str, Motion]:
+        """Every animation of the file, name → :class:`Motion` on this character's skeleton, in
+        file order (each keeps its key times, ``Motion.times``)."""
+    @property
+    def warnings(self) -> list[str]:
+        """What the reader noticed in the file and worked around (e.g. node rest transforms that
+        differ from the bind pose)."""
+    @property
+    def format(self) -> str | None:
+        """``"glb"``, ``"gltf"``, ``"fbx"``, ``"obj"`` or ``"makehuman"``; None when built in code."""
+    @property
+    def parts(self) -> list[Part]:
+        """The file's meshes, tiling ``vertices`` and ``faces`` in order."""
+    @property
+    def materials(self) -> list[Material]:
+        """The materials ``Part.material`` indexes."""
+    @property
+    def images(self) -> list[Image]:
+        """The encoded images ``Material.textures`` indexes."""
+    @property
+    def humanoid(self) -> dict[str, str]:
+        """VRM humanoid bones: role → joint name (empty for other files)."""
+    @property
     def animation(self) -> Motion | None:
-        """The file's first animation as a :class:`Motion` on this character's skeleton, or None.
+        """The first of :attr:`animations` (kept for compatibility), or None.
 
         Its ``local_transforms()`` are ``[F, J, 4, 4]`` float64 at the file's key rate
         (``fps``); :func:`retarget` and :func:`save_gltf` take it directly.
@@ -465,6 +491,74 @@ class Character:
     @property
     def animation_name(self) -> str | None:
         """The first animation's name in the file (``animation<i>`` where it has none)."""
+
+@final
+class Part:
+    """One piece of a character: a contiguous run of its vertices and faces with one material."""
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def kind(self) -> str:
+        """``"skinned"``, ``"rigid"`` or ``"static"``."""
+    @property
+    def joint(self) -> str | None:
+        """The joint a rigid part follows, else None."""
+    @property
+    def material(self) -> int | None:
+        """Index into ``Character.materials``, or None."""
+    @property
+    def vertices(self) -> tuple[int, int]:
+        """``(start, stop)`` of its vertices."""
+    @property
+    def faces(self) -> tuple[int, int]:
+        """``(start, stop)`` of its faces."""
+    @property
+    def morph_targets(self) -> list[str]:
+        """Its morph targets' names."""
+
+@final
+class Material:
+    """A glTF 2.0 metallic-roughness material."""
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def base_color(self) -> tuple[float, float, float, float]:
+        """Linear RGBA base colour factor."""
+    @property
+    def metallic(self) -> float: ...
+    @property
+    def roughness(self) -> float: ...
+    @property
+    def emissive(self) -> tuple[float, float, float]: ...
+    @property
+    def alpha_mode(self) -> str:
+        """``"OPAQUE"``, ``"MASK"`` or ``"BLEND"``."""
+    @property
+    def alpha_cutoff(self) -> float: ...
+    @property
+    def double_sided(self) -> bool: ...
+    @property
+    def unlit(self) -> bool: ...
+    @property
+    def textures(self) -> dict[str, int]:
+        """glTF slot name (``baseColorTexture``, ...) → index into ``Character.images``."""
+
+@final
+class Image:
+    """An encoded image, kept byte for byte."""
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def mime_type(self) -> str: ...
+    @property
+    def size(self) -> int:
+        """Length in bytes."""
+    @property
+    def data(self) -> bytes:
+        """The encoded file."""
 
 def load_character(
     path: str | os.PathLike[str],

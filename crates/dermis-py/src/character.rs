@@ -18,7 +18,7 @@ use crate::job::PyAnimated;
 use crate::motion::PyMotion;
 use crate::skeleton::{PySkeleton, PyWeights};
 
-/// A mesh bound to a skeleton, with optional authored weights and the file's first animation.
+/// A mesh bound to a skeleton, with optional authored weights, its parts and materials and the file's animations.
 ///
 /// Attributes
 /// ----------
@@ -36,15 +36,162 @@ use crate::skeleton::{PySkeleton, PyWeights};
 ///     ``[J, 4, 4]`` float64; skinning transform = posed world · inverse bind.
 /// weights : dermis.Weights or None
 ///     The authored (painted) weights.
+/// animations : dict of str to dermis.Motion
+///     Every animation of the file, in file order, each keeping its key times.
 /// animation : dermis.Motion or None
-///     The file's first animation, sampled at its key rate on the character's skeleton.
+///     The first of ``animations`` (kept for compatibility).
 /// animation_name : str or None
 ///     Its name in the file (``animation<i>`` where it has none).
+/// parts : list of dermis.Part
+///     The file's meshes, tiling the vertices and faces in order.
+/// materials : list of dermis.Material
+/// images : list of dermis.Image
+/// humanoid : dict of str to str
+///     VRM humanoid bones, role → joint name.
+/// warnings : list of str
+///     What the reader noticed and worked around.
+/// format : str or None
+///     The format the loader recognised.
 #[pyclass(name = "Character", module = "dermis", frozen)]
 #[derive(Clone)]
 pub struct PyCharacter {
     pub inner: Character,
-    pub animation: Option<character::Animation>,
+    /// The file's animations, in file order.
+    pub animations: Vec<character::Animation>,
+    /// What the reader noticed and worked around.
+    pub warnings: Vec<String>,
+    /// The format the loader recognised (`None` for characters built in code).
+    pub format: Option<&'static str>,
+}
+
+impl PyCharacter {
+    /// A character built in code: no animations, warnings or file format.
+    pub fn built(inner: Character) -> Self {
+        PyCharacter { inner, animations: Vec::new(), warnings: Vec::new(), format: None }
+    }
+}
+
+/// One piece of a character (``Character.parts``): a contiguous run of its vertices and faces
+/// with one material.
+///
+/// Attributes
+/// ----------
+/// name : str
+///     The mesh node's name (``:<primitive>`` appended when the node has several).
+/// kind : str
+///     ``"skinned"``, ``"rigid"`` (follows one joint) or ``"static"`` (does not move).
+/// joint : str or None
+///     The joint a rigid part follows.
+/// material : int or None
+///     Index into ``Character.materials``.
+/// vertices : tuple of int
+///     ``(start, stop)`` of its vertices in ``Character.vertices``.
+/// faces : tuple of int
+///     ``(start, stop)`` of its faces in ``Character.faces``.
+/// morph_targets : list of str
+///     The names of its morph targets.
+#[pyclass(name = "Part", module = "dermis", frozen, get_all)]
+#[derive(Clone)]
+pub struct PyPart {
+    name: String,
+    kind: &'static str,
+    joint: Option<String>,
+    material: Option<usize>,
+    vertices: (usize, usize),
+    faces: (usize, usize),
+    morph_targets: Vec<String>,
+}
+
+#[pymethods]
+impl PyPart {
+    fn __repr__(&self) -> String {
+        format!("<dermis.Part '{}': {}, {} vertices, {} faces>", self.name, self.kind, self.vertices.1 - self.vertices.0, self.faces.1 - self.faces.0)
+    }
+}
+
+/// A metallic-roughness material (``Character.materials``), as glTF 2.0 defines it.
+///
+/// Attributes
+/// ----------
+/// name : str
+/// base_color : tuple of float
+///     Linear RGBA base colour factor.
+/// metallic, roughness : float
+/// emissive : tuple of float
+///     Linear RGB emissive factor.
+/// alpha_mode : str
+///     ``"OPAQUE"``, ``"MASK"`` or ``"BLEND"``.
+/// alpha_cutoff : float
+/// double_sided, unlit : bool
+/// textures : dict of str to int
+///     glTF slot name (``baseColorTexture``, ``normalTexture``, ...) to the index of its image in
+///     ``Character.images``.
+#[pyclass(name = "Material", module = "dermis", frozen, get_all)]
+#[derive(Clone)]
+pub struct PyMaterial {
+    name: String,
+    base_color: (f32, f32, f32, f32),
+    metallic: f32,
+    roughness: f32,
+    emissive: (f32, f32, f32),
+    alpha_mode: &'static str,
+    alpha_cutoff: f32,
+    double_sided: bool,
+    unlit: bool,
+    textures: std::collections::BTreeMap<&'static str, usize>,
+}
+
+#[pymethods]
+impl PyMaterial {
+    fn __repr__(&self) -> String {
+        format!("<dermis.Material '{}': base colour {:?}, {} textures>", self.name, self.base_color, self.textures.len())
+    }
+}
+
+/// An encoded image (``Character.images``), kept byte for byte.
+///
+/// Attributes
+/// ----------
+/// name : str
+/// mime_type : str
+///     ``image/png``, ``image/jpeg``, ...
+/// size : int
+///     Its length in bytes.
+#[pyclass(name = "Image", module = "dermis", frozen)]
+pub struct PyImage {
+    #[pyo3(get)]
+    name: String,
+    #[pyo3(get)]
+    mime_type: String,
+    bytes: Vec<u8>,
+}
+
+#[pymethods]
+impl PyImage {
+    #[getter]
+    fn size(&self) -> usize {
+        self.bytes.len()
+    }
+
+    /// The encoded file.
+    #[getter]
+    fn data<'py>(&self, py: Python<'py>) -> Bound<'py, pyo3::types::PyBytes> {
+        pyo3::types::PyBytes::new(py, &self.bytes)
+    }
+
+    fn __repr__(&self) -> String {
+        format!("<dermis.Image '{}': {}, {} bytes>", self.name, self.mime_type, self.bytes.len())
+    }
+}
+
+fn format_label(f: io::CharacterFormat) -> &'static str {
+    match f {
+        io::CharacterFormat::Glb => "glb",
+        io::CharacterFormat::Gltf => "gltf",
+        io::CharacterFormat::Fbx => "fbx",
+        io::CharacterFormat::Obj => "obj",
+        io::CharacterFormat::MakeHuman => "makehuman",
+    }
 }
 
 #[pymethods]
@@ -117,7 +264,7 @@ impl PyCharacter {
         }
         let mesh = character::Mesh { positions, normals, uvs, colors: None, faces };
         let inner = Character::new(name, mesh, skeleton.inner.clone(), inverse_bind, weights.map(|w| w.inner.clone()));
-        Ok(PyCharacter { inner, animation: None })
+        Ok(PyCharacter::built(inner))
     }
 
     #[getter]
@@ -163,14 +310,100 @@ impl PyCharacter {
         self.inner.weights.clone().map(|inner| PyWeights { inner })
     }
 
+    /// The first of ``animations`` (kept for compatibility).
     #[getter]
     fn animation(&self) -> Option<PyMotion> {
-        self.animation.as_ref().map(|a| PyMotion::wrap(a.motion.clone(), None, Vec::new()))
+        self.animations.first().map(|a| PyMotion::wrap(a.motion.clone(), None, Vec::new()))
     }
 
     #[getter]
     fn animation_name(&self) -> Option<String> {
-        self.animation.as_ref().map(|a| a.name.clone())
+        self.animations.first().map(|a| a.name.clone())
+    }
+
+    /// Every animation of the file, name → ``Motion`` on this character's skeleton, in file
+    /// order.
+    #[getter]
+    fn animations<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for a in &self.animations {
+            d.set_item(&a.name, PyMotion::wrap(a.motion.clone(), None, Vec::new()))?;
+        }
+        Ok(d)
+    }
+
+    /// The reader's warnings (what it noticed in the file and worked around).
+    #[getter]
+    fn warnings(&self) -> Vec<String> {
+        self.warnings.clone()
+    }
+
+    /// ``"glb"``, ``"gltf"``, ``"fbx"``, ``"obj"`` or ``"makehuman"``; None when built in code.
+    #[getter]
+    fn format(&self) -> Option<&'static str> {
+        self.format
+    }
+
+    #[getter]
+    fn parts(&self) -> Vec<PyPart> {
+        let names = &self.inner.skeleton.names;
+        self.inner
+            .parts
+            .iter()
+            .map(|p| PyPart {
+                name: p.name.clone(),
+                kind: p.kind.label(),
+                joint: match p.kind {
+                    character::PartKind::Rigid { joint } => names.get(joint).cloned(),
+                    _ => None,
+                },
+                material: p.material,
+                vertices: (p.vertices.start, p.vertices.end),
+                faces: (p.faces.start, p.faces.end),
+                morph_targets: p.morph_targets.iter().map(|t| t.name.clone()).collect(),
+            })
+            .collect()
+    }
+
+    #[getter]
+    fn materials(&self) -> Vec<PyMaterial> {
+        let textures = &self.inner.shading.textures;
+        self.inner
+            .shading
+            .materials
+            .iter()
+            .map(|m| PyMaterial {
+                name: m.name.clone(),
+                base_color: m.base_color.into(),
+                metallic: m.metallic,
+                roughness: m.roughness,
+                emissive: m.emissive.into(),
+                alpha_mode: match m.alpha_mode {
+                    character::AlphaMode::Opaque => "OPAQUE",
+                    character::AlphaMode::Mask => "MASK",
+                    character::AlphaMode::Blend => "BLEND",
+                },
+                alpha_cutoff: m.alpha_cutoff,
+                double_sided: m.double_sided,
+                unlit: m.unlit,
+                textures: m.texture_slots().filter_map(|(slot, s)| textures.get(s.texture).map(|t| (slot, t.image))).collect(),
+            })
+            .collect()
+    }
+
+    #[getter]
+    fn images(&self) -> Vec<PyImage> {
+        self.inner.shading.images.iter().map(|i| PyImage { name: i.name.clone(), mime_type: i.mime_type.clone(), bytes: i.bytes.clone() }).collect()
+    }
+
+    /// VRM humanoid bones: role → joint name, in the file's order (empty elsewhere).
+    #[getter]
+    fn humanoid<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (role, joint) in &self.inner.humanoid {
+            d.set_item(role, joint)?;
+        }
+        Ok(d)
     }
 
     fn __repr__(&self) -> String {
@@ -181,7 +414,11 @@ impl PyCharacter {
             self.inner.mesh.faces.len(),
             self.inner.skeleton.len(),
             self.inner.weights.as_ref().map_or(String::new(), |w| format!(", weights K={}", w.k)),
-            self.animation.as_ref().map_or(String::new(), |a| format!(", animation {} frames", a.motion.num_frames())),
+            match self.animations.len() {
+                0 => String::new(),
+                1 => format!(", animation {} frames", self.animations[0].motion.num_frames()),
+                n => format!(", {n} animations"),
+            },
         )
     }
 }
@@ -191,8 +428,8 @@ impl PyCharacter {
 /// Parameters
 /// ----------
 /// path : str or os.PathLike
-///     ``.glb``/``.gltf`` or ``.fbx`` (binary or ASCII; mesh, rig, weights, animations: the
-///     character keeps the first), ``.obj`` (a mesh; a MakeHuman base
+///     ``.glb``/``.gltf``/``.vrm`` or ``.fbx`` (binary or ASCII; every mesh as a part, rig,
+///     weights, materials, every animation), ``.obj`` (a mesh; a MakeHuman base
 ///     mesh binds to the one ``.mhskel`` beside it), or a MakeHuman ``.mhskel``.
 /// skeleton : str or os.PathLike, optional
 ///     MakeHuman ``.mhskel`` to bind an ``.obj`` to (default: the one beside it).
@@ -209,8 +446,7 @@ impl PyCharacter {
 fn load_character(py: Python<'_>, path: std::path::PathBuf, skeleton: Option<std::path::PathBuf>, weights: Option<std::path::PathBuf>, mesh_only: bool) -> PyResult<PyCharacter> {
     let options = CharacterOptions { skeleton, weights, mesh_only };
     let loaded = py.allow_threads(|| io::load_character(&path, &options)).map_err(to_py_err)?;
-    let animation = loaded.animations.into_iter().next();
-    Ok(PyCharacter { inner: loaded.character, animation })
+    Ok(PyCharacter { inner: loaded.character, animations: loaded.animations, warnings: loaded.warnings, format: Some(format_label(loaded.format)) })
 }
 
 /// An animation argument: a `Motion` on the character's skeleton (same joint names, in
@@ -362,6 +598,9 @@ fn save_ply(path: std::path::PathBuf, vertices: &Bound<'_, PyAny>, faces: &Bound
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyCharacter>()?;
+    m.add_class::<PyPart>()?;
+    m.add_class::<PyMaterial>()?;
+    m.add_class::<PyImage>()?;
     m.add_function(wrap_pyfunction!(load_character, m)?)?;
     m.add_function(wrap_pyfunction!(save_gltf, m)?)?;
     m.add_function(wrap_pyfunction!(save_gltf_morph, m)?)?;

@@ -24,7 +24,7 @@ use crate::motion::PyMotion;
 #[pyfunction]
 fn procedural_character(py: Python<'_>) -> PyCharacter {
     let inner = py.allow_threads(build_character);
-    PyCharacter { inner, animation: None }
+    PyCharacter::built(inner)
 }
 
 /// The built-in range-of-motion clip for the procedural skeleton (30 fps, about 15 s): knees
