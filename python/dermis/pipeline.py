@@ -109,12 +109,25 @@ def load_character_arg(spec: str | os.PathLike | None):
     return dermis.load_character(spec)
 
 
-def load_motion_arg(paths: Sequence[str | os.PathLike] | None, character=None):
+def load_motion_arg(paths: Sequence[str | os.PathLike] | None, character=None, animation: str | None = None):
     """A motion from the command line: none or ``builtin`` for the range-of-motion clip, else
-    the files :func:`dermis.load_motion` reads (a ``.bvh``, or an ``.asf`` and its ``.amc``)."""
+    the files :func:`dermis.load_motion` reads (a ``.bvh``, an ``.asf`` and its ``.amc``, or a
+    glTF/GLB/VRM/FBX file, whose clip ``animation`` names: default its first). A clip keeps its
+    own key times."""
     if not paths or (len(paths) == 1 and str(paths[0]) == "builtin"):
+        if animation is not None:
+            raise ValueError(f"--animation {animation!r}: the built-in motion has no named clips")
         return dermis.range_of_motion()
-    return dermis.load_motion(*paths)
+    return dermis.load_motion(*paths, animation=animation)
+
+
+def joint_map_arg(mapping, character, motion):
+    """The ``--map`` argument: a JSON file or dict as given; without one, the identity map when
+    the motion is on the character's own skeleton (a character's own clip), else None (the
+    core picks a built-in rig's map)."""
+    if mapping is None and list(motion.skeleton.names) == list(character.skeleton.names):
+        return {name: name for name in character.skeleton.names}
+    return mapping
 
 
 def group_files(files: Sequence[str | os.PathLike]) -> list[list[Path]]:
@@ -216,6 +229,7 @@ def animate(
     result = AnimateResult()
     result.choices = {"weights": method, "skinning": skinning}
     sel = parse_frames(frames, motion.num_frames)
+    mapping = joint_map_arg(mapping, character, motion)
     job = dermis.animate(character, motion, mapping=mapping, weights=method, skinning=skinning,
                          start=sel.start, stop=sel.stop, max_influences=max_influences)
     _record_job(result, job)

@@ -16,10 +16,15 @@ any glTF viewer play. Other methods (dqs, sbs, cor) cannot be expressed by glTF 
 their result is baked: morph targets in the GLB for short clips, or an MDD point cache beside
 it (Blender: File > Import > Lightwave Point Cache) for long ones.
 
+A glTF/GLB/VRM or FBX file can be the motion: --animation NAME picks its clip (default the
+first; 'dermis info FILE' lists them), so a character's own clip is given by naming the
+character file twice. Without --fps the output keeps the clip's own key times.
+
 examples:
   dermis animate builtin builtin -o rom.glb --preview rom.mp4
   dermis animate CesiumMan.glb 131_01.bvh -o walk.glb --skinning lbs
   dermis animate base.obj 05_01.asf 05_01.amc -o run.glb --frames 0:240 --report run.html
+  dermis animate KnightCharacter.glb KnightCharacter.glb --animation 'HumanArmature|Run' -o run.glb --skinning lbs
 """
 
 
@@ -32,9 +37,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("character", help="character file (.glb/.gltf, .obj; MakeHuman base.obj finds "
                    "its .mhskel/.mhw beside it) or 'builtin' for the procedural character")
-    p.add_argument("motion", nargs="+", help="motion: a .bvh, an .asf and its .amc, or 'builtin' "
+    p.add_argument("motion", nargs="+", help="motion: a .bvh, an .asf and its .amc, a .glb/.gltf/.vrm/.fbx clip, or 'builtin' "
                    "for the range-of-motion clip")
     p.add_argument("-o", "--output", required=True, help="output .glb")
+    p.add_argument("--animation", metavar="NAME", help="the clip of a glTF/GLB/VRM/FBX motion file (default: its first)")
     p.add_argument("--map", dest="mapping", help="JSON joint map {\"character_joint\": \"motion_joint\"}")
     p.add_argument("--weights", choices=pipeline.WEIGHT_METHODS,
                    help="skin weight method (default: authored if the character has them, else heat)")
@@ -51,10 +57,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if len(args.motion) > 2:
-        print("dermis animate: give one motion: a .bvh, or an .asf and its .amc", file=sys.stderr)
+        print("dermis animate: give one motion: a .bvh, an .asf and its .amc, or a glTF/FBX file", file=sys.stderr)
         return 2
     character = pipeline.load_character_arg(args.character)
-    motion = pipeline.load_motion_arg(args.motion, character)
+    motion = pipeline.load_motion_arg(args.motion, character, animation=args.animation)
     result = pipeline.animate(
         character, motion, args.output,
         mapping=args.mapping, weights=args.weights, skinning=args.skinning,

@@ -15,9 +15,14 @@ alignment, the character's bone lengths, root translation scaled by the leg-leng
 write a GLB with the mesh, the skin (authored weights if the character has them, else bone
 heat) and the retargeted skeletal animation. For other skinning methods see 'dermis animate'.
 
+A glTF/GLB/VRM or FBX file can be the motion: --animation NAME picks its clip (default the
+first; 'dermis info FILE' lists them), so a character's own clip is given by naming the
+character file twice. Without --fps the output keeps the clip's own key times.
+
 examples:
   dermis retarget CesiumMan.glb 131_01.bvh -o walk.glb
   dermis retarget base.obj zombie.asf zombie.amc -o zombie.glb --map map.json
+  dermis retarget CesiumMan.glb KnightCharacter.glb --animation 'HumanArmature|Walking' -o walk.glb
 """
 
 
@@ -25,8 +30,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("retarget", help="retarget a motion onto a character and write an animated GLB",
                        description=HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("character", help="character file, or 'builtin'")
-    p.add_argument("motion", nargs="+", help="a .bvh, or an .asf and its .amc, or 'builtin'")
+    p.add_argument("motion", nargs="+", help="a .bvh, an .asf and its .amc, a .glb/.gltf/.vrm/.fbx clip, or 'builtin'")
     p.add_argument("-o", "--output", required=True, help="output .glb")
+    p.add_argument("--animation", metavar="NAME", help="the clip of a glTF/GLB/VRM/FBX motion file (default: its first)")
     p.add_argument("--map", dest="mapping", help="JSON joint map {\"character_joint\": \"motion_joint\"}")
     p.add_argument("-k", "--max-influences", type=int, default=4, choices=range(1, 9), metavar="K")
     p.add_argument("--no-floor-contact", action="store_true",
@@ -36,13 +42,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     character = pipeline.load_character_arg(args.character)
-    motion = pipeline.load_motion_arg(args.motion, character)
-    mapping = json.loads(Path(args.mapping).read_text()) if args.mapping else None
+    motion = pipeline.load_motion_arg(args.motion, character, animation=args.animation)
+    mapping = pipeline.joint_map_arg(json.loads(Path(args.mapping).read_text()) if args.mapping else None, character, motion)
     result = dermis.retarget(motion, character, mapping=mapping, floor_contact=not args.no_floor_contact)
     method = pipeline.default_weight_method(character)
     weights = dermis.compute_weights(character, method=method, max_influences=args.max_influences)
     local = result.motion.local_transforms()
-    dermis.save_gltf(args.output, character, animation=local, weights=weights, fps=float(motion.fps))
+    # The retargeted Motion keeps the source's key times (a glTF clip's own keys).
+    dermis.save_gltf(args.output, character, animation=result.motion, weights=weights)
     print(f"{args.output}: {local.shape[0]} frames, {local.shape[1]} joints, map {result.map_source} "
           f"({len(result.mapping)} joints mapped), weights {method}")
     return 0
