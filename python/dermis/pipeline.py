@@ -121,15 +121,6 @@ def load_motion_arg(paths: Sequence[str | os.PathLike] | None, character=None, a
     return dermis.load_motion(*paths, animation=animation)
 
 
-def joint_map_arg(mapping, character, motion):
-    """The ``--map`` argument: a JSON file or dict as given; without one, the identity map when
-    the motion is on the character's own skeleton (a character's own clip), else None (the
-    core picks a built-in rig's map)."""
-    if mapping is None and list(motion.skeleton.names) == list(character.skeleton.names):
-        return {name: name for name in character.skeleton.names}
-    return mapping
-
-
 def group_files(files: Sequence[str | os.PathLike]) -> list[list[Path]]:
     """A command line's files in the groups the loaders take: each file judged by its bytes
     (:func:`dermis._core.recognise`, as the loaders judge it), an Acclaim skeleton and its motion
@@ -229,7 +220,6 @@ def animate(
     result = AnimateResult()
     result.choices = {"weights": method, "skinning": skinning}
     sel = parse_frames(frames, motion.num_frames)
-    mapping = joint_map_arg(mapping, character, motion)
     job = dermis.animate(character, motion, mapping=mapping, weights=method, skinning=skinning,
                          start=sel.start, stop=sel.stop, max_influences=max_influences)
     _record_job(result, job)

@@ -2,6 +2,11 @@
 // JSON line per file with what three.js built: mesh vertex count, skinned or not, bone count,
 // morph target count, and each animation's duration and track count. Exits 1 on a failure.
 import { readFile } from "node:fs/promises";
+
+// three.js decodes embedded images with browser APIs (self.URL, Image, createImageBitmap) that
+// Node lacks; this check reads geometry, skins and clips, so a texture may fail to decode
+// (GLTFLoader then reports it and builds the material without it) as long as the loader runs.
+globalThis.self ??= globalThis;
 import { GLTFLoader } from "three/examples/jsm/loaders/GLTFLoader.js";
 
 let failed = false;

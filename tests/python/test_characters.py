@@ -246,7 +246,8 @@ def test_three_js_loads_the_exports(exported):
     cesium, mh, morph = run_node("three_load.mjs", [exported["cesium"], exported["makehuman"], exported["morph"]])
     assert "error" not in cesium and "error" not in mh and "error" not in morph, (cesium, mh, morph)
     assert cesium["skinned"] and cesium["bones"] == 19 and cesium["vertices"] == 3273
-    assert abs(cesium["animations"][0]["duration"] - 47 / 24) < 1e-5
+    # CesiumMan's clip keeps its own keys, 1/24 s to 2 s: three.js's duration is the last key.
+    assert abs(cesium["animations"][0]["duration"] - 48 / 24) < 1e-5
     assert mh["skinned"] and mh["bones"] == 163 and mh["vertices"] == 13380
     assert abs(mh["animations"][0]["duration"] - 5 / 30) < 1e-5
     assert morph["morphTargets"] == 12 and abs(morph["animations"][0]["duration"] - 11 / 6) < 1e-5

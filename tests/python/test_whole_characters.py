@@ -116,9 +116,6 @@ def test_animate_own_clip_keeps_mesh_materials_and_image(data_dir, tmp_path):
     assert rep["errors"] == 0, rep
 
 
-@pytest.mark.xfail(strict=True, reason="the retarget stage is not an identity for a character's own clip: "
-                   "output keys start at 0 (source's first key 1/24 s) and joints move ~0.1 m; "
-                   "needs a core pass-through for motions on the character's skeleton")
 def test_animate_own_clip_keeps_keys_and_pose(data_dir, tmp_path):
     src = data_dir / "characters/cesiumman/CesiumMan.glb"
     out = tmp_path / "cm.glb"
@@ -130,10 +127,17 @@ def test_animate_own_clip_keeps_keys_and_pose(data_dir, tmp_path):
     assert np.abs(got.sample(t).joint_positions() - clip.sample(t).joint_positions()).max() < 1e-4
 
 
-@pytest.mark.xfail(strict=True, reason="KnightCharacter's root joint has scale 100: the retarget stage "
-                   "refuses non-rigid joints, so its own clip cannot go through 'dermis animate' yet")
 def test_animate_knight_own_clip(data_dir, tmp_path):
+    """The Knight's own run, through the CLI: keys, pose, parts and materials come back."""
     src = data_dir / CORPUS / "quaternius_knight/KnightCharacter.glb"
     out = tmp_path / "run.glb"
     proc = run_cli("animate", str(src), str(src), "--animation", "HumanArmature|Run", "--skinning", "lbs", "-o", str(out))
     assert proc.returncode == 0, proc.stderr
+    a, b = dermis.load_character(src), dermis.load_character(out)
+    assert (len(b.vertices), len(b.faces), len(b.parts)) == (len(a.vertices), len(a.faces), len(a.parts))
+    assert [(m.name, m.base_color) for m in b.materials] == [(m.name, m.base_color) for m in a.materials]
+    np.testing.assert_allclose(b.vertices, a.vertices, atol=1e-5)
+    clip, got = a.animations["HumanArmature|Run"], b.animation
+    np.testing.assert_allclose(got.times, clip.times, atol=1e-5)
+    t = np.linspace(clip.times[0], clip.times[-1], 7)
+    assert np.abs(got.sample(t).joint_positions() - clip.sample(t).joint_positions()).max() < 1e-4

@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 
 use dermis::character::procedural::{procedural_character as build_character, procedural_skeleton};
 use dermis::character::range_of_motion::range_of_motion as build_range_of_motion;
-use dermis::retarget::{joint_map_for, read_joint_map, retarget_with_options, JointMap, RetargetOptions, Retargeted};
+use dermis::retarget::{match_posture, read_joint_map, JointMap, RetargetOptions, Retargeted};
 use numpy::{IntoPyArray, PyArray4};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -185,18 +185,18 @@ impl PyRetargeted {
 #[pyo3(signature = (motion, character, mapping=None, floor_contact=true))]
 fn retarget<'py>(py: Python<'py>, motion: &PyMotion, character: &PyCharacter, mapping: Option<&Bound<'py, PyAny>>, floor_contact: bool) -> PyResult<PyRetargeted> {
     let map = match mapping {
-        None => joint_map_for(&character.inner, &motion.inner.skeleton).map_err(to_py_err)?,
+        None => None,
         Some(m) if m.is_instance_of::<PyDict>() => {
             let pairs: BTreeMap<String, String> = m.extract()?;
-            JointMap { pairs: pairs.into_iter().collect(), source: "user".to_string() }
+            Some(JointMap { pairs: pairs.into_iter().collect(), source: "user".to_string() })
         }
         Some(m) => {
             let path: std::path::PathBuf = m.extract()?;
-            read_joint_map(&path).map_err(to_py_err)?
+            Some(read_joint_map(&path).map_err(to_py_err)?)
         }
     };
+    let (map, inner) = py.allow_threads(|| match_posture(&motion.inner, &character.inner, map.as_ref(), &RetargetOptions { floor_contact })).map_err(to_py_err)?;
     let source = map.source.clone();
-    let inner = py.allow_threads(|| retarget_with_options(&motion.inner, &character.inner, &map, &RetargetOptions { floor_contact })).map_err(to_py_err)?;
     Ok(PyRetargeted { inner, source, source_names: motion.inner.skeleton.names.clone() })
 }
 

@@ -336,7 +336,7 @@ fn load_motion_picks_a_clip_by_name() {
     let want = &scene.animations.iter().find(|a| a.name == "HumanArmature|Run").unwrap().motion;
     assert_eq!(run.motion.local, want.local);
     assert_eq!(run.motion.times, want.times);
-    assert!(run.warnings.is_empty(), "{:?}", run.warnings);
+    assert!(!run.warnings.iter().any(|w| w.contains("animations")), "a named clip needs no word on the others: {:?}", run.warnings);
     assert_eq!(run.layout.channels.len(), run.motion.skeleton.len());
     let e = load_motion(&[&knight], &MotionOptions { animation: Some("Moonwalk".into()), ..Default::default() }).unwrap_err().to_string();
     assert!(e.contains("'Moonwalk'") && e.contains("'HumanArmature|Run'"), "{e}");

@@ -43,7 +43,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     character = pipeline.load_character_arg(args.character)
     motion = pipeline.load_motion_arg(args.motion, character, animation=args.animation)
-    mapping = pipeline.joint_map_arg(json.loads(Path(args.mapping).read_text()) if args.mapping else None, character, motion)
+    mapping = json.loads(Path(args.mapping).read_text()) if args.mapping else None
     result = dermis.retarget(motion, character, mapping=mapping, floor_contact=not args.no_floor_contact)
     method = pipeline.default_weight_method(character)
     weights = dermis.compute_weights(character, method=method, max_influences=args.max_influences)

@@ -23,7 +23,7 @@ use crate::character::{Character, PartKind};
 use crate::error::{Error, Result};
 use crate::metrics::{deformation_report, joints_of_interest, BoundMesh, DeformationReport, JointSpec, ReportOptions};
 use crate::motion::Motion;
-use crate::retarget::{joint_map_for, retarget_with_options, JointMap, RetargetOptions, Retargeted};
+use crate::retarget::{match_posture, JointMap, RetargetOptions, Retargeted};
 use crate::skinning::{self, Skinner};
 use crate::weights::{self, WeightOptions, Weights};
 
@@ -79,8 +79,8 @@ impl Frames {
 /// Options of [`animate`].
 #[derive(Debug, Clone)]
 pub struct AnimateOptions {
-    /// Character joint → motion joint; `None`: chosen by [`joint_map_for`] (the file's humanoid
-    /// map, else name presets).
+    /// Character joint → motion joint; `None`: see [`match_posture`] (a clip of the character's
+    /// own skeleton plays as it is; else the file's humanoid map, else name presets).
     pub map: Option<JointMap>,
     /// Where the weights come from.
     pub weights: WeightSource,
@@ -171,12 +171,13 @@ impl Animated {
 
     /// The time of each skinned frame `[F]` in seconds, the first at 0: `time(f) - time(start)`
     /// of the retargeted clip ([`Motion::time`]). An evenly sampled clip gives `i / fps`
-    /// ([`Animated::fps`]); a keyed one (a glTF clip's own keys) keeps its spacing, shifted to
-    /// start at 0.
+    /// ([`Animated::fps`]); a keyed one (a glTF clip's own keys) keeps its times, shifted by
+    /// the time skipped before the first selected frame (none when the selection starts at
+    /// frame 0, so a whole clip keeps its own key times).
     pub fn times(&self) -> Vec<f64> {
         let m = &self.retargeted.motion;
-        let start = self.frames.first().map_or(0.0, |&f| m.time(f));
-        self.frames.iter().map(|&f| m.time(f) - start).collect()
+        let skipped = self.frames.first().map_or(0.0, |&f| m.time(f) - m.time(0));
+        self.frames.iter().map(|&f| m.time(f) - skipped).collect()
     }
 
     /// The retargeted motion at the skinned frames (at [`Animated::fps`], and at
@@ -275,14 +276,7 @@ pub fn animate(
     }
 
     let mut timings = Vec::new();
-    let (map, retargeted) = timed(&mut timings, "retarget", || {
-        let map = match &options.map {
-            Some(m) => m.clone(),
-            None => joint_map_for(character, &motion.skeleton)?,
-        };
-        let r = retarget_with_options(motion, character, &map, &options.retarget)?;
-        Ok((map, r))
-    })?;
+    let (map, retargeted) = timed(&mut timings, "retarget", || match_posture(motion, character, options.map.as_ref(), &options.retarget))?;
 
     let (weight_method, weights) = match &options.weights {
         WeightSource::Given(w) => (None, w.clone()),

@@ -366,6 +366,68 @@ pub fn retarget_with_options(motion: &Motion, character: &Character, map: &Joint
     Ok(Retargeted { motion, world, skinning, mapping, bones, axes, scale, ground_offset, hips, floor_lift, reference })
 }
 
+/// Whether `motion` is on `character`'s own skeleton (same joint names and parents, in
+/// order): a clip of the character's own file.
+pub fn is_own_skeleton(motion: &Motion, character: &Character) -> bool {
+    motion.skeleton.names == character.skeleton.names && motion.skeleton.parents == character.skeleton.parents
+}
+
+/// A clip on the character's own skeleton played as it is, without posture matching: the
+/// locals are the clip's, `world = FK(local)`, `skinning = world · inverse_bind`, the map is
+/// the identity and nothing is scaled or lifted. What `dermis animate char.glb char.glb`
+/// should do with a character's own clip (retargeting it onto itself would re-aim every
+/// bone and refuse the scaled roots some files carry).
+///
+/// # Errors
+/// [`Error::Invalid`] when the motion is not on the character's skeleton
+/// ([`is_own_skeleton`]) or has no whole frame, or the inverse binds do not fit.
+pub fn play_on_own_skeleton(motion: &Motion, character: &Character) -> Result<Retargeted> {
+    if !is_own_skeleton(motion, character) {
+        return Err(Error::invalid("retarget.motion.skeleton", "is not the character's own skeleton (same joints, names and parents)"));
+    }
+    let nj = character.skeleton.len();
+    let frames = motion.num_frames();
+    if nj == 0 || frames == 0 || motion.local.len() != frames * nj {
+        return Err(Error::invalid("retarget.motion", format!("{} transforms for {nj} joints: the motion has no whole frame", motion.local.len())));
+    }
+    if character.inverse_bind.len() != nj {
+        return Err(Error::invalid("retarget.character.inverse_bind", format!("{} matrices for {nj} joints", character.inverse_bind.len())));
+    }
+    let world = motion.world_transforms();
+    let skinning = crate::skeleton::skinning_transforms(&world, &character.inverse_bind);
+    let hips = (0..nj).find(|&j| character.skeleton.parents[j].is_none()).unwrap_or(0);
+    Ok(Retargeted {
+        motion: Motion { skeleton: character.skeleton.clone(), ..motion.clone() },
+        world,
+        skinning,
+        mapping: (0..nj).map(|j| (j, j)).collect(),
+        bones: vec![],
+        axes: DMat3::IDENTITY,
+        scale: 1.0,
+        ground_offset: 0.0,
+        hips,
+        floor_lift: vec![0.0; frames],
+        reference: character.skeleton.rest_world(),
+    })
+}
+
+/// Posture matching as the front ends run it: with a map, [`retarget_with_options`] by that
+/// map; without one, a clip on the character's own skeleton plays as it is
+/// ([`play_on_own_skeleton`], map `"own skeleton"`), and any other motion is retargeted by
+/// [`joint_map_for`]. Returns the map used and the result.
+pub fn match_posture(motion: &Motion, character: &Character, map: Option<&JointMap>, options: &RetargetOptions) -> Result<(JointMap, Retargeted)> {
+    if map.is_none() && is_own_skeleton(motion, character) {
+        let pairs = character.skeleton.names.iter().map(|n| (n.clone(), n.clone())).collect();
+        return Ok((JointMap { pairs, source: "own skeleton".to_string() }, play_on_own_skeleton(motion, character)?));
+    }
+    let map = match map {
+        Some(m) => m.clone(),
+        None => joint_map_for(character, &motion.skeleton)?,
+    };
+    let r = retarget_with_options(motion, character, &map, options)?;
+    Ok((map, r))
+}
+
 /// Checks every shape and value the stages rely on (frames, inverse binds, finite transforms,
 /// rigid character joints) once, up front, so that none of them needs to.
 fn validate_inputs(motion: &Motion, character: &Character) -> Result<()> {

@@ -166,9 +166,9 @@ pub(super) fn build_rig(ctx: &Ctx, parents: &[Option<usize>], rest_world: &[DMat
                         let name = ctx.doc.nodes().nth(n).and_then(|x| x.name().map(str::to_string)).unwrap_or_else(|| format!("node{n}"));
                         return Err(ctx.err(format!("/skins/{s}/inverseBindMatrices"), format!("skins[{s}].inverseBindMatrices[{slot}] (joint '{name}') is singular (determinant {det:e})")));
                     }
-                    placed * m[slot].inverse()
+                    as_trs(placed * m[slot].inverse())
                 }
-                None => rest_world[n],
+                None => as_trs(rest_world[n]),
             };
             bind_of_node.insert(n, bind);
             first_listed.push(n);
@@ -222,6 +222,19 @@ pub(super) fn build_rig(ctx: &Ctx, parents: &[Option<usize>], rest_world: &[DMat
         warnings.push(w);
     }
     Ok(Some(rig))
+}
+
+/// The nearest translation·rotation·scale to `m`, the scale made uniform where it is within
+/// 1e-4 of uniform: inverse bind matrices are stored in f32 and are orthonormal only to about
+/// 1e-5, which would leave the rest pose's local transforms sheared by that much (and
+/// unwritable as glTF TRS).
+fn as_trs(m: DMat4) -> DMat4 {
+    let (mut s, r, t) = m.to_scale_rotation_translation();
+    let mean = (s.x + s.y + s.z) / 3.0;
+    if (s - DVec3::splat(mean)).abs().max_element() <= 1e-4 * mean.abs() {
+        s = DVec3::splat(mean);
+    }
+    DMat4::from_scale_rotation_translation(s, r.normalize(), t)
 }
 
 fn read_inverse_binds(ctx: &Ctx, skin: &gltf::Skin, nj: usize) -> Result<Option<Vec<DMat4>>> {
@@ -351,8 +364,10 @@ pub(super) fn read_body(ctx: &Ctx, rig: Option<&Rig>, parents: &[Option<usize>],
                 (Placement::Skinned(s), Some(rig)) => {
                     let skin = &rig.skins[*s];
                     let offsets: Vec<DMat4> = skin.joint.iter().zip(&skin.ibm).map(|(&j, ibm)| rig.bind_world[j] * *ibm).collect();
-                    let spread = offsets.iter().map(|m| max_abs_diff(m, &offsets[0])).fold(0.0, f64::max);
-                    if spread > 1e-5 && warned_skins.insert(*s) {
+                    // Relative to the matrices' size: f32 inverse binds agree to about 1e-5.
+                    let size = offsets.iter().map(|m| m.to_cols_array().iter().fold(1.0f64, |a, x| a.max(x.abs()))).fold(1.0, f64::max);
+                    let spread = offsets.iter().map(|m| max_abs_diff(m, &offsets[0])).fold(0.0, f64::max) / size;
+                    if spread > 1e-3 && warned_skins.insert(*s) {
                         warnings.push(format!("skins[{s}] was bound in another pose than the rig's first skin (matrices differ by up to {spread:.2e}); its mesh is re-posed to the common bind pose"));
                     }
                     let lists = read.influences.expect("skinned primitives carry influences");
