@@ -141,3 +141,8 @@ def test_animate_knight_own_clip(data_dir, tmp_path):
     np.testing.assert_allclose(got.times, clip.times, atol=1e-5)
     t = np.linspace(clip.times[0], clip.times[-1], 7)
     assert np.abs(got.sample(t).joint_positions() - clip.sample(t).joint_positions()).max() < 1e-4
+    from test_characters import node_ready, run_node
+
+    node_ready("gltf-validator")
+    (rep,) = run_node("validate.mjs", [out])
+    assert rep["errors"] == 0, rep

@@ -13,28 +13,39 @@
 //!   held to the same bounds, the indices strictly increasing and inside the accessor;
 //! * nodes: each node has at most one parent and no node is its own ancestor.
 //!
-//! What is built ([`read_gltf`]):
+//! What is built ([`read_gltf`]), from the default scene (the `scene` property, else the
+//! first scene, else every node):
 //!
-//! * the **skeleton** is the joints of the first skin, ordered parents-first; a joint's parent
-//!   is its nearest ancestor node that is also a joint, and the transforms of nodes between
-//!   them (or above a root joint, such as CesiumMan's `Z_UP` and `Armature`) are folded into
-//!   the joint's local transform, at rest and in every animation frame;
-//! * the **mesh** is every primitive of every node using that skin, merged (triangles only),
-//!   baked into world space at bind: `v_world = B·v` with `B = W_0·IBM_0`, the first joint's
-//!   rest world transform times its inverse bind matrix (for a file bound in its rest pose,
-//!   `W_j·IBM_j` is the same matrix for every joint). `inverse_bind[j] = IBM_j·B⁻¹`, so that
-//!   `W_j·inverse_bind[j]·v_world = W_j·IBM_j·v` exactly as glTF skins. Without a skin, every
-//!   mesh node is baked with its world transform and the skeleton is empty;
+//! * the **skeleton** is the joints of *every* skin, merged by node and ordered parents-first;
+//!   a joint's parent is its nearest ancestor node that is also a joint, and the transforms of
+//!   nodes between them (or above a root joint, such as CesiumMan's `Z_UP` and `Armature`) are
+//!   folded into the joint's local transform in every animation frame;
+//! * the **rest pose is the bind pose**: joint `j`'s bind world transform is
+//!   `M_s · IBM_s[j]⁻¹` from the first skin `s` listing it (`M_s` the world transform of the
+//!   first mesh node using that skin: the frame its inverse bind matrices were taken in),
+//!   snapped to translation·rotation·scale (f32 matrices are orthonormal to ~1e-5), so that
+//!   `rest_world[j] · inverse_bind[j] = I`. Where the nodes' own TRS disagree (a file saved on
+//!   an animation frame), [`Scene::warnings`] says at how many joints and by how much;
+//! * the **mesh** is every primitive of every mesh node, one [`Part`](crate::character::Part)
+//!   each, in node order, in the bind pose's world frame: a skinned node's vertices posed at
+//!   the bind pose by their own skin (`Σ w · bind[j] · IBM_s[j] · v`, which is `M_s · v` when
+//!   the skins agree; a skin bound in another pose is re-posed, with a warning); a node without
+//!   a skin under a joint node is a *rigid* part (weight 1 on that joint); any other node a
+//!   *static* part, at its world transform;
 //! * **weights**: JOINTS_0/WEIGHTS_0 and JOINTS_1/WEIGHTS_1 (u8, u16 joints; f32 or normalised
 //!   u8/u16 weights), zero weights dropped, the rest sorted by decreasing weight and normalised
 //!   to sum 1; `k` is the largest number of non-zero influences (at most 8);
-//! * **UVs**: TEXCOORD_0 with V flipped to OBJ's convention (origin bottom-left);
+//! * **UVs**: TEXCOORD_0 with V flipped to OBJ's convention (origin bottom-left); COLOR_0 and
+//!   morph targets (offsets carried to the bind frame, named by `extras.targetNames`) kept;
+//! * **materials**, textures, samplers and images (from the BIN chunk, data URIs or files in
+//!   the glTF's folder; a missing image file is a warning), for the writer to carry through;
+//! * **VRM** (`.vrm`): the humanoid bone map as [`Character::humanoid`]; VRM 0.x avatars (which
+//!   face −Z) are turned half a turn to face +Z like every other character;
 //! * **animations**: each one's translation/rotation/scale channels (LINEAR, STEP, CUBICSPLINE;
-//!   morph-weight channels are ignored) sampled into a [`Motion`] on the character's skeleton at
-//!   the clip's own key times (the union of its channels' keys: [`Motion::times`]; `fps` is
-//!   the nominal `1 / median key interval`), or resampled exactly at a rate ([`read_gltf_at`]).
-
-
+//!   morph-weight channels are ignored) as a [`Motion`] on the character's skeleton keyed at
+//!   its own key times (see `animation.rs`), or resampled exactly at
+//!   [`ReadOptions::animation_fps`]. A file with skins and clips but no mesh (an animation
+//!   library) loads with an empty mesh.
 //!
 //! Every parse error names the element in words (`accessors[3] (meshes[0].primitives[0]
 //! POSITION): …`) and carries the JSON pointer of that element ([`Error::Parse`]'s `pointer`,
@@ -44,7 +55,9 @@
 //! |---|---|
 //! | `mod.rs` | [`read_gltf`], [`Scene`], [`Animation`]; JSON validation and reference checks |
 //! | `buffers.rs` | buffers (GLB chunk, data URIs, external files) and accessor reads |
-//! | `scene.rs` | nodes, skins, meshes: the skeleton, the merged mesh, the weights |
+//! | `scene.rs` | nodes, skins, meshes: the rig merged from every skin, the parts, the weights |
+//! | `materials.rs` | materials, textures, samplers, images |
+//! | `vrm.rs` | VRM humanoid bone maps |
 //! | `animation.rs` | animation channels sampled into [`Motion`]s |
 //! | [`write`](mod@write) | the GLB writer ([`write_glb`](crate::character::write_glb), [`write_glb_morph`](crate::character::write_glb_morph)) |
 
