@@ -195,7 +195,6 @@ fn three_interpolations() -> Vec<u8> {
     let weights = push(&[1., 0., 0., 0., 1., 0., 0., 0., 1., 0., 0., 0.]);
     let scalar = |view: usize, n: usize, max: f32| json!({"bufferView": view, "componentType": 5126, "count": n, "type": "SCALAR", "min": [0.0], "max": [max]});
     let vec = |view: usize, n: usize, ty: &str| json!({"bufferView": view, "componentType": 5126, "count": n, "type": ty});
-    drop(push);
     let root = json!({
         "asset": {"version": "2.0"},
         "scene": 0,
@@ -251,7 +250,7 @@ fn closed_form(t: f64) -> (f64, f64, f64, f64) {
     let a_y = if t < k(0.2) { 1.0 } else { 5.0 };
     let u = t / t2;
     let (u2, u3) = (u * u, u * u * u);
-    let b_x = (u3 - 2.0 * u2 + u) * t2 * 2.0 + (-2.0 * u3 + 3.0 * u2) * 1.0 + (u3 - u2) * t2 * -1.0;
+    let b_x = (u3 - 2.0 * u2 + u) * t2 * 2.0 + (-2.0 * u3 + 3.0 * u2) * 1.0 - (u3 - u2) * t2;
     let angle = 2.0 * k(0.6f32.sin()).atan2(k(0.6f32.cos())) * u;
     (root_x, a_y, b_x, angle)
 }

@@ -14,10 +14,9 @@ use glam::{DVec3, Vec3};
 const MALE_CASUAL: &str = "characters/corpus/quaternius_male_casual_fbx/Male_Casual.fbx";
 
 /// What Blender 3.4.1's FBX importer reports for Male_Casual.fbx (bpy: `len(me.vertices)`,
-/// `len(me.polygons)`, `sum(len(p.vertices) - 2)`, bones, actions, world bounding box).
+/// `sum(len(p.vertices) - 2)` over its 1058 polygons, bones, actions, world bounding box).
 mod blender {
     pub const CONTROL_POINTS: usize = 941;
-    pub const POLYGONS: usize = 1058;
     pub const TRIANGLES: usize = 1854;
     pub const BONES: usize = 42;
     /// Blender's Z (up) extent of the mesh, metres.
@@ -39,8 +38,7 @@ fn male_casual_loads_with_blenders_counts() {
     assert_eq!(c.mesh.faces.len(), blender::TRIANGLES);
     // Corners split where normals differ: at least one vertex per control point, at most one
     // per corner.
-    assert!(c.mesh.positions.len() >= blender::CONTROL_POINTS && c.mesh.positions.len() <= 3970, "{}", c.mesh.positions.len());
-    assert!(blender::POLYGONS < blender::TRIANGLES);
+    assert!(c.mesh.positions.len() >= blender::CONTROL_POINTS && c.mesh.positions.len() <= 3 * blender::TRIANGLES, "{}", c.mesh.positions.len());
     c.validate_parts().unwrap();
     c.mesh.validate(dermis::mesh::DegenerateFaces::Allow).unwrap();
     // One part per used material, in the mesh's material order.

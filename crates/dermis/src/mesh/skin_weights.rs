@@ -23,6 +23,40 @@ pub struct Weights {
 pub const MAX_INFLUENCES: usize = 8;
 
 impl Weights {
+    /// Fixed-K weights from per-vertex lists of `(joint, weight)` (as a file's skin stores
+    /// them): a joint listed twice is summed, the largest [`MAX_INFLUENCES`] are kept in
+    /// decreasing order (ties by joint), each row normalised to sum 1; `k` is the longest row.
+    /// Every row must have a positive sum; the result is checked as [`Weights::new`] checks.
+    pub fn from_influences(mut lists: Vec<Vec<(u32, f32)>>, num_joints: usize) -> Result<Self> {
+        for list in &mut lists {
+            list.sort_by_key(|p| p.0);
+            list.dedup_by(|b, a| {
+                if a.0 == b.0 {
+                    a.1 += b.1;
+                    true
+                } else {
+                    false
+                }
+            });
+            list.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+            list.truncate(MAX_INFLUENCES);
+        }
+        let k = lists.iter().map(Vec::len).max().unwrap_or(1).max(1);
+        let mut indices = vec![0u32; lists.len() * k];
+        let mut values = vec![0f32; lists.len() * k];
+        for (v, list) in lists.iter().enumerate() {
+            let sum: f32 = list.iter().map(|p| p.1).sum();
+            if !(sum > 0.0 && sum.is_finite()) {
+                return Err(Error::invalid(format!("weights[{v}]"), format!("the influences sum to {sum}")));
+            }
+            for (s, &(j, w)) in list.iter().enumerate() {
+                indices[v * k + s] = j;
+                values[v * k + s] = w / sum;
+            }
+        }
+        Weights::new(k, indices, values, num_joints)
+    }
+
     /// Builds weights, checking shapes, that every value is finite and non-negative and that
     /// every index is below `num_joints`.
     pub fn new(k: usize, indices: Vec<u32>, values: Vec<f32>, num_joints: usize) -> Result<Self> {

@@ -82,7 +82,7 @@ impl<'r> Sampler<'r> {
     }
 
     /// Appends the skeleton's local transforms `[J]` at time `t` of `anim` to `out`.
-    pub(super) fn frame(&self, scene: &ufbx::Scene, anim: &ufbx::Anim, t: f64, out: &mut Vec<DMat4>) -> std::result::Result<(), ufbx::Error> {
+    pub(super) fn frame(&self, scene: &ufbx::Scene, anim: &ufbx::Anim, t: f64, out: &mut Vec<DMat4>) -> std::result::Result<(), Box<ufbx::Error>> {
         let mut world = vec![DMat4::IDENTITY; scene.nodes.len()];
         if self.plain {
             for &n in &self.needed {
@@ -94,7 +94,7 @@ impl<'r> Sampler<'r> {
                 };
             }
         } else {
-            let evaluated = ufbx::evaluate_scene(scene, anim, t, ufbx::EvaluateOpts::default())?;
+            let evaluated = ufbx::evaluate_scene(scene, anim, t, ufbx::EvaluateOpts::default()).map_err(Box::new)?;
             for &n in &self.needed {
                 if let Some(node) = evaluated.nodes.get(n) {
                     world[n] = mat4(&node.node_to_world);

@@ -7,7 +7,7 @@ use glam::{DMat3, DVec3, Vec2, Vec3};
 use super::{mat4, Rig};
 use crate::character::{Part, PartKind};
 use crate::error::{Error, Result};
-use crate::mesh::{vertex_normals, Mesh, Weights, MAX_INFLUENCES};
+use crate::mesh::{vertex_normals, Mesh, Weights};
 
 /// The merged mesh, its parts and one weight list per vertex.
 pub(super) struct Built {
@@ -151,7 +151,7 @@ pub(super) fn build(scene: &ufbx::Scene, rig: &Rig, file: &str, warnings: &mut V
         return Err(Error::parse(file, 0, format!("{} vertices: more than dermis indexes", positions.len())));
     }
     // Normals ufbx could not give (degenerate corners) come from the faces.
-    if normals.iter().any(|n| *n == Vec3::ZERO) {
+    if normals.contains(&Vec3::ZERO) {
         let computed = vertex_normals(&positions, &faces);
         for (n, c) in normals.iter_mut().zip(computed) {
             if *n == Vec3::ZERO {
@@ -159,7 +159,7 @@ pub(super) fn build(scene: &ufbx::Scene, rig: &Rig, file: &str, warnings: &mut V
             }
         }
     }
-    let weights = pack(influences, rig.skeleton.len().max(1)).map_err(|e| Error::parse(file, 0, format!("skin weights: {e}")))?;
+    let weights = Weights::from_influences(influences, rig.skeleton.len().max(1)).map_err(|e| Error::parse(file, 0, format!("skin weights: {e}")))?;
     let mesh = Mesh { positions, normals, uvs: any_uv.then_some(uvs), colors: None, faces };
     Ok(Built { mesh, parts, weights })
 }
@@ -199,31 +199,3 @@ fn skin_influences(skin: &ufbx::SkinDeformer, cp: usize, cluster_joint: &[Option
     Ok(list)
 }
 
-/// Fixed-K weights: duplicates of a joint summed, sorted by decreasing weight, the largest 8
-/// kept, normalised.
-fn pack(mut infl: Vec<Vec<(u32, f32)>>, num_joints: usize) -> Result<Weights> {
-    for list in &mut infl {
-        list.sort_by_key(|p| p.0);
-        list.dedup_by(|b, a| {
-            if a.0 == b.0 {
-                a.1 += b.1;
-                true
-            } else {
-                false
-            }
-        });
-        list.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
-        list.truncate(MAX_INFLUENCES);
-    }
-    let k = infl.iter().map(Vec::len).max().unwrap_or(1).max(1);
-    let mut indices = vec![0u32; infl.len() * k];
-    let mut values = vec![0f32; infl.len() * k];
-    for (v, list) in infl.iter().enumerate() {
-        let sum: f32 = list.iter().map(|p| p.1).sum();
-        for (s, &(j, w)) in list.iter().enumerate() {
-            indices[v * k + s] = j;
-            values[v * k + s] = w / sum;
-        }
-    }
-    Weights::new(k, indices, values, num_joints)
-}

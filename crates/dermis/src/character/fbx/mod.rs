@@ -25,9 +25,9 @@
 //! * the **mesh** is every mesh node, in node order, one [part](crate::character::Part) per
 //!   (mesh node, material) with the faces of that material (ufbx's `material_parts`), baked to
 //!   world space at bind. Corners become vertices, one per distinct (control point, normal,
-//!   UV) within a part. Skinned meshes are [`Skinned`](PartKind::Skinned); an unskinned mesh
-//!   below (or on) a joint is [`Rigid`](PartKind::Rigid) on it; any other is
-//!   [`Static`](PartKind::Static);
+//!   UV) within a part. Skinned meshes are [`Skinned`](crate::character::PartKind::Skinned); an unskinned mesh
+//!   below (or on) a joint is [`Rigid`](crate::character::PartKind::Rigid) on it; any other is
+//!   [`Static`](crate::character::PartKind::Static);
 //! * **weights**: per control point, the clusters' weights, zero weights dropped, sorted by
 //!   decreasing weight, the largest 8 kept and normalised; a skinned vertex with no weight is
 //!   bound to its mesh node's nearest joint (else joint 0), with a warning;

@@ -11,7 +11,7 @@ use gltf::{Document, Semantic};
 use super::buffers::Ctx;
 use crate::character::{MorphTarget, Part as CharacterPart, PartKind};
 use crate::error::{Error, Result};
-use crate::mesh::{vertex_normals, Mesh, Weights, MAX_INFLUENCES};
+use crate::mesh::{vertex_normals, Mesh, Weights};
 use crate::skeleton::Skeleton;
 
 /// Parent node of every node; errors on a node with two parents or a cycle.
@@ -431,7 +431,7 @@ pub(super) fn read_body(ctx: &Ctx, rig: Option<&Rig>, parents: &[Option<usize>],
         mesh.colors = Some(colors.iter().map(|c| c.unwrap_or(Vec4::ONE)).collect());
     }
     let weights = match rig {
-        Some(rig) => Some(pack_weights(influences, rig.skeleton.len())?),
+        Some(rig) => Some(Weights::from_influences(influences, rig.skeleton.len())?),
         None => None,
     };
     Ok(Body { mesh, weights, parts })
@@ -645,33 +645,4 @@ fn read_influences(ctx: &Ctx, prim: &gltf::Primitive, (what, at): (&str, &str), 
     Ok(out)
 }
 
-/// Fixed-K weights from per-vertex influence lists on skeleton joints: duplicates of a joint
-/// summed, sorted by decreasing weight, the largest 8 kept, normalised.
-fn pack_weights(mut infl: Vec<Vec<(u32, f32)>>, nj: usize) -> Result<Weights> {
-    for list in &mut infl {
-        list.sort_by_key(|p| p.0);
-        list.dedup_by(|b, a| {
-            if a.0 == b.0 {
-                a.1 += b.1;
-                true
-            } else {
-                false
-            }
-        });
-        list.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
-        list.truncate(MAX_INFLUENCES);
-    }
-    let k = infl.iter().map(|l| l.len()).max().unwrap_or(1).max(1);
-    let n = infl.len();
-    let mut indices = vec![0u32; n * k];
-    let mut values = vec![0f32; n * k];
-    for (v, list) in infl.iter().enumerate() {
-        let sum: f32 = list.iter().map(|p| p.1).sum();
-        for (s, &(j, w)) in list.iter().enumerate() {
-            indices[v * k + s] = j;
-            values[v * k + s] = w / sum;
-        }
-    }
-    Weights::new(k, indices, values, nj)
-}
 
