@@ -31,38 +31,11 @@ const ROLES: &[(&str, &str)] = &[
     ("rightHand", "Skeleton_arm_joint_R__3_"),
 ];
 
-fn glb_parts(bytes: &[u8]) -> (Value, Vec<u8>) {
-    let json_len = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
-    let json = serde_json::from_slice(&bytes[20..20 + json_len]).unwrap();
-    let at = 20 + json_len;
-    let bin_len = u32::from_le_bytes(bytes[at..at + 4].try_into().unwrap()) as usize;
-    (json, bytes[at + 8..at + 8 + bin_len].to_vec())
-}
-
-fn glb(json: &Value, bin: &[u8]) -> Vec<u8> {
-    let mut j = serde_json::to_vec(json).unwrap();
-    while !j.len().is_multiple_of(4) {
-        j.push(b' ');
-    }
-    let total = 12 + 8 + j.len() + 8 + bin.len();
-    let mut out = Vec::with_capacity(total);
-    out.extend(b"glTF");
-    out.extend(2u32.to_le_bytes());
-    out.extend((total as u32).to_le_bytes());
-    out.extend((j.len() as u32).to_le_bytes());
-    out.extend(b"JSON");
-    out.extend(&j);
-    out.extend((bin.len() as u32).to_le_bytes());
-    out.extend(b"BIN\0");
-    out.extend(bin);
-    out
-}
-
 /// CesiumMan as a VRM of `version` (0 or 1), its joints renamed `bone<i>`; `edit` may spoil
 /// the humanoid extension.
 fn avatar(dir: &std::path::Path, version: u32, edit: impl Fn(&mut Value)) -> std::path::PathBuf {
     let bytes = std::fs::read(common::data_file("characters/cesiumman/CesiumMan.glb")).unwrap();
-    let (mut json, bin) = glb_parts(&bytes);
+    let (mut json, bin) = common::glb_parts(&bytes);
     let node_of = |name: &str, json: &Value| json["nodes"].as_array().unwrap().iter().position(|n| n["name"] == name).unwrap();
     let bones: Vec<(String, usize)> = ROLES.iter().map(|(r, j)| (r.to_string(), node_of(j, &json))).collect();
     for (i, n) in json["nodes"].as_array_mut().unwrap().iter_mut().enumerate() {
@@ -83,7 +56,7 @@ fn avatar(dir: &std::path::Path, version: u32, edit: impl Fn(&mut Value)) -> std
     }
     edit(&mut json);
     let path = dir.join(format!("avatar{version}.vrm"));
-    std::fs::write(&path, glb(&json, &bin)).unwrap();
+    std::fs::write(&path, common::glb(&json, &bin)).unwrap();
     path
 }
 

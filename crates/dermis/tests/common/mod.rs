@@ -20,3 +20,32 @@ pub fn data_file(relative: &str) -> PathBuf {
     assert!(path.is_file(), "{} not found", path.display());
     path
 }
+
+/// A GLB's JSON and binary chunk (the file is trusted: tests build it or read the data).
+pub fn glb_parts(bytes: &[u8]) -> (serde_json::Value, Vec<u8>) {
+    let json_len = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
+    let json = serde_json::from_slice(&bytes[20..20 + json_len]).unwrap();
+    let at = 20 + json_len;
+    let bin_len = u32::from_le_bytes(bytes[at..at + 4].try_into().unwrap()) as usize;
+    (json, bytes[at + 8..at + 8 + bin_len].to_vec())
+}
+
+/// A GLB of `json` and `bin` (chunks padded to 4 bytes).
+pub fn glb(json: &serde_json::Value, bin: &[u8]) -> Vec<u8> {
+    let mut j = serde_json::to_vec(json).unwrap();
+    while !j.len().is_multiple_of(4) {
+        j.push(b' ');
+    }
+    let total = 12 + 8 + j.len() + 8 + bin.len();
+    let mut out = Vec::with_capacity(total);
+    out.extend(b"glTF");
+    out.extend(2u32.to_le_bytes());
+    out.extend((total as u32).to_le_bytes());
+    out.extend((j.len() as u32).to_le_bytes());
+    out.extend(b"JSON");
+    out.extend(&j);
+    out.extend((bin.len() as u32).to_le_bytes());
+    out.extend(b"BIN\0");
+    out.extend(bin);
+    out
+}
