@@ -165,9 +165,9 @@ def load_motion(
     *paths: str | os.PathLike[str], animation: str | None = None, fps: float | None = None, to_metres: bool = False
 ) -> Motion:
     """Read a motion: one BVH file, an Acclaim ASF skeleton and its AMC motion in either order,
-    or one clip (``animation``, default the first) of a glTF/GLB/VRM file, each recognised by its
-    bytes. ``fps``: default ``1 / Frame Time`` for BVH, 120 for Acclaim, a glTF clip's own keys
-    (given: resampled exactly); ``to_metres`` (Acclaim only): ``metres = value * 0.0254 /
+    or one clip (``animation``, default the first) of a glTF/GLB/VRM/FBX file, each recognised by
+    its bytes. ``fps``: default ``1 / Frame Time`` for BVH, 120 for Acclaim, a glTF clip's own keys,
+    an FBX stack's file rate (given: glTF resampled exactly, FBX from its frames); ``to_metres`` (Acclaim only): ``metres = value * 0.0254 /
     length_scale``."""
 
 def recognise(path: str | os.PathLike[str]) -> Literal["character", "bvh", "asf", "amc"]:
@@ -674,7 +674,8 @@ class Animated:
     def fps(self) -> float: ...
     @property
     def times(self) -> npt.NDArray[np.float64]:
-        """``[F]`` seconds of each skinned frame, the first at 0."""
+        """``[F]`` seconds of each skinned frame: the clip's own times, shifted back by the time
+        skipped before the first selected frame."""
     @property
     def posed(self) -> npt.NDArray[np.float32]:
         """``[F, n, 3]`` posed vertex positions."""

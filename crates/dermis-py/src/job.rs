@@ -55,7 +55,8 @@ pub fn joint_map_arg(mapping: Option<&Bound<'_, PyAny>>) -> PyResult<Option<Join
 ///     Frame rate of the skinned frames (the clip's rate over the frame step; a keyed clip's
 ///     nominal rate).
 /// times : numpy.ndarray
-///     ``[F]`` float64 seconds of each skinned frame, the first at 0.
+///     ``[F]`` float64 seconds of each skinned frame (the clip's own times, shifted back by the
+///     time skipped before the first selected frame).
 /// posed : numpy.ndarray
 ///     ``[F, n, 3]`` float32 posed vertex positions.
 /// centres : numpy.ndarray or None
@@ -109,8 +110,9 @@ impl PyAnimated {
         self.inner.fps
     }
 
-    /// ``[F]`` float64 seconds of each skinned frame, the first at 0 (``i / fps`` for an evenly
-    /// sampled clip; a keyed clip keeps its spacing).
+    /// ``[F]`` float64 seconds of each skinned frame (``i / fps`` for an evenly sampled clip; a
+    /// keyed clip keeps its own times, shifted back by the time skipped before the first
+    /// selected frame).
     #[getter]
     fn times<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         self.inner.times().into_pyarray(py)

@@ -191,19 +191,19 @@ impl PyMotion {
 }
 
 /// Reads a motion (the core's ``io::load_motion``): a BVH file, an Acclaim ASF skeleton and
-/// its AMC motion in either order, or one clip of a glTF file (``.gltf``, ``.glb``, ``.vrm``),
-/// each recognised by its bytes.
+/// its AMC motion in either order, or one clip of a glTF file (``.gltf``, ``.glb``, ``.vrm``)
+/// or an FBX file, each recognised by its bytes.
 ///
 /// Parameters
 /// ----------
 /// *paths : str or os.PathLike
-///     One ``.bvh``, an ``.asf`` and an ``.amc``, or one glTF file.
+///     One ``.bvh``, an ``.asf`` and an ``.amc``, or one glTF or FBX file.
 /// animation : str, optional
-///     glTF only: the clip's name; default the first (a warning names the others).
+///     glTF and FBX only: the clip's name; default the first (a warning names the others).
 /// fps : float, optional
 ///     Frame rate; default ``1 / Frame Time`` for BVH, 120 for Acclaim (AMC stores none; CMU
-///     captured at 120 Hz), and a glTF clip's own key times (``Motion.times``). Given, it
-///     resamples a glTF clip exactly at that rate.
+///     captured at 120 Hz), a glTF clip's own key times (``Motion.times``), an FBX stack's file
+///     rate. Given, it resamples a glTF clip exactly at that rate, an FBX stack from its frames.
 /// to_metres : bool, default False
 ///     Acclaim only: convert lengths with ``metres = value * 0.0254 / length_scale`` (CMU).
 ///

@@ -148,6 +148,18 @@ pub fn forward_kinematics(parents: &[Option<usize>], local: &[DMat4], world: &mu
     }
 }
 
+/// `base`, or `base.1`, `base.2`, … : the first not yet in `used`, which then holds it. File
+/// formats allow two nodes one name; a skeleton's joint names are unique.
+pub(crate) fn unique_name(base: &str, used: &mut std::collections::HashSet<String>) -> String {
+    let mut name = base.to_string();
+    let mut k = 1;
+    while !used.insert(name.clone()) {
+        name = format!("{base}.{k}");
+        k += 1;
+    }
+    name
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -35,7 +35,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description=HELP,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("character", help="character file (.glb/.gltf, .obj; MakeHuman base.obj finds "
+    p.add_argument("character", help="character file (.glb/.gltf/.vrm, .fbx, .obj; MakeHuman base.obj finds "
                    "its .mhskel/.mhw beside it) or 'builtin' for the procedural character")
     p.add_argument("motion", nargs="+", help="motion: a .bvh, an .asf and its .amc, a .glb/.gltf/.vrm/.fbx clip, or 'builtin' "
                    "for the range-of-motion clip")

@@ -103,12 +103,7 @@ pub fn write_mdd_at(path: impl AsRef<Path>, frames: &[Vec3], num_points: usize, 
     if times.len() != num_frames {
         return Err(Error::invalid("mdd.times", format!("{} times for {num_frames} frames", times.len())));
     }
-    if let Some(i) = times.iter().position(|t| !t.is_finite()) {
-        return Err(Error::invalid(format!("mdd.times[{i}]"), "is not finite"));
-    }
-    if let Some(i) = times.windows(2).position(|w| !(w[1] > w[0])) {
-        return Err(Error::invalid(format!("mdd.times[{}]", i + 1), format!("{} does not follow {}", times[i + 1], times[i])));
-    }
+    crate::motion::check_times(times, "mdd.times")?;
     if let Some(i) = frames.iter().position(|p| !p.is_finite()) {
         return Err(Error::invalid(format!("mdd.frames[{}, {}]", i / num_points, i % num_points), "is not finite"));
     }

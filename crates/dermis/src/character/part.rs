@@ -226,6 +226,21 @@ pub struct Image {
     pub bytes: Vec<u8>,
 }
 
+impl Image {
+    /// The MIME type an encoded image's first bytes show: PNG, JPEG or WebP, else `None`.
+    pub fn sniff_mime_type(bytes: &[u8]) -> Option<&'static str> {
+        if bytes.starts_with(b"\x89PNG\r\n\x1a\n") {
+            Some("image/png")
+        } else if bytes.starts_with(&[0xFF, 0xD8, 0xFF]) {
+            Some("image/jpeg")
+        } else if bytes.len() >= 12 && &bytes[..4] == b"RIFF" && &bytes[8..12] == b"WEBP" {
+            Some("image/webp")
+        } else {
+            None
+        }
+    }
+}
+
 /// The materials, textures and images a character's parts refer to.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Shading {

@@ -104,12 +104,12 @@ impl LoadedCharacter {
 pub struct MotionOptions {
     /// Frame rate. `None`: BVH's `1 / Frame Time`, [`ACCLAIM_DEFAULT_FPS`] for Acclaim (AMC
     /// stores none), and a glTF clip's own key times. A value given overrides the BVH and
-    /// Acclaim rates, and resamples a glTF clip exactly at that rate (its channels evaluated
-    /// at `t_0 + i / fps`, and at its last key; see [`read_gltf_at`]); it must be positive and
-    /// finite.
+    /// Acclaim rates, resamples a glTF clip exactly at that rate (its channels evaluated at
+    /// `t_0 + i / fps`, and at its last key; see [`read_gltf_at`]) and an FBX stack from its
+    /// frames ([`Motion::resample`]); it must be positive and finite.
     pub fps: Option<f64>,
-    /// glTF only: the name of the clip to load. `None`: the file's first clip (a warning names
-    /// the others).
+    /// glTF and FBX only: the name of the clip (animation stack) to load. `None`: the file's
+    /// first clip (a warning names the others).
     pub animation: Option<String>,
     /// Acclaim only: convert lengths to metres, `metres = value · 0.0254 / length_scale` (the
     /// CMU convention). BVH lengths stay in file units. Default false.
@@ -166,12 +166,7 @@ pub fn load_character(path: impl AsRef<Path>, options: &CharacterOptions) -> Res
     let is_mhskel = has_extension(path, "mhskel");
     match content {
         Content::Glb | Content::Json if !(content == Content::Json && is_mhskel) => {
-            if options.skeleton.is_some() || options.weights.is_some() {
-                return Err(Error::invalid(
-                    path.display().to_string(),
-                    "the skeleton and weights options are for a MakeHuman .obj or .mhskel, not a glTF file",
-                ));
-            }
+            refuse_rig_options(path, options, "a glTF file")?;
             let scene = read_gltf(path)?;
             let format = if content == Content::Glb { CharacterFormat::Glb } else { CharacterFormat::Gltf };
             Ok(LoadedCharacter { character: scene.character, animations: scene.animations, format, warnings: scene.warnings, files: vec![path.to_path_buf()] })
@@ -185,17 +180,20 @@ pub fn load_character(path: impl AsRef<Path>, options: &CharacterOptions) -> Res
             format!("this is {}, not a character (load it with load_motion)", content.describe()),
         )),
         Content::Fbx => {
-            if options.skeleton.is_some() || options.weights.is_some() {
-                return Err(Error::invalid(
-                    path.display().to_string(),
-                    "the skeleton and weights options are for a MakeHuman .obj or .mhskel, not an FBX file",
-                ));
-            }
+            refuse_rig_options(path, options, "an FBX file")?;
             let scene = read_fbx(path)?;
             Ok(LoadedCharacter { character: scene.character, animations: scene.animations, format: CharacterFormat::Fbx, warnings: scene.warnings, files: vec![path.to_path_buf()] })
         }
         _ => Err(unknown(path, &head, content, "a character file (glTF .glb/.gltf, FBX, OBJ, MakeHuman .mhskel)")),
     }
+}
+
+/// The MakeHuman skeleton and weights options given for a file (`what`) that carries its own rig.
+fn refuse_rig_options(path: &Path, options: &CharacterOptions, what: &str) -> Result<()> {
+    if options.skeleton.is_some() || options.weights.is_some() {
+        return Err(Error::invalid(path.display().to_string(), format!("the skeleton and weights options are for a MakeHuman .obj or .mhskel, not {what}")));
+    }
+    Ok(())
 }
 
 /// An OBJ: the MakeHuman rig beside it (or named by the options), else a bare mesh.
@@ -213,7 +211,7 @@ fn obj_or_rig(path: &Path, options: &CharacterOptions) -> Result<LoadedCharacter
 
 /// Loads a motion: one BVH file, an Acclaim ASF skeleton and AMC motion in either order, or
 /// one clip of a glTF file (`.gltf`, `.glb`, `.vrm`; a file with a skeleton and no mesh is
-/// fine) on the file's skeleton (see the [module documentation](self) for how each is
+/// fine) or FBX file on the file's skeleton (see the [module documentation](self) for how each is
 /// recognised).
 ///
 /// A glTF clip is the one named [`MotionOptions::animation`], else the file's first (a
@@ -251,13 +249,13 @@ pub fn load_motion<P: AsRef<Path>>(paths: &[P], options: &MotionOptions) -> Resu
     match (paths.as_slice(), kinds.as_slice()) {
         ([gltf], [Content::Glb | Content::Json]) => clip_motion(gltf, read_gltf_at(gltf, options.fps)?, MotionFormat::Gltf, options),
         ([fbx], [Content::Fbx]) => {
-            let mut scene = read_fbx(fbx)?;
+            // FBX stacks are sampled at the file's rate; `fps` resamples the chosen one.
+            let mut loaded = clip_motion(fbx, read_fbx(fbx)?, MotionFormat::Fbx, options)?;
             if let Some(fps) = options.fps {
-                for clip in &mut scene.animations {
-                    clip.motion = clip.motion.resample(fps)?;
-                }
+                loaded.motion = loaded.motion.resample(fps)?;
+                loaded.layout = BvhLayout::default_for(&loaded.motion);
             }
-            clip_motion(fbx, scene, MotionFormat::Fbx, options)
+            Ok(loaded)
         }
         (_, [Content::Glb | Content::Json, _] | [_, Content::Glb | Content::Json]) => Err(Error::invalid(
             "load_motion",

@@ -169,11 +169,11 @@ impl Animated {
         self.frames.iter().flat_map(|&f| self.retargeted.world[f * j..(f + 1) * j].iter().copied()).collect()
     }
 
-    /// The time of each skinned frame `[F]` in seconds, the first at 0: `time(f) - time(start)`
-    /// of the retargeted clip ([`Motion::time`]). An evenly sampled clip gives `i / fps`
+    /// The time of each skinned frame `[F]` in seconds: `time(f) - (time(start) - time(0))` of
+    /// the retargeted clip ([`Motion::time`]). An evenly sampled clip gives `i / fps`
     /// ([`Animated::fps`]); a keyed one (a glTF clip's own keys) keeps its times, shifted by
     /// the time skipped before the first selected frame (none when the selection starts at
-    /// frame 0, so a whole clip keeps its own key times).
+    /// frame 0, so a whole clip keeps its own key times, its first key included).
     pub fn times(&self) -> Vec<f64> {
         let m = &self.retargeted.motion;
         let skipped = self.frames.first().map_or(0.0, |&f| m.time(f) - m.time(0));

@@ -100,12 +100,7 @@ impl Motion {
         if times.len() != self.num_frames() {
             return Err(Error::invalid("motion.times", format!("{} times for {} frames", times.len(), self.num_frames())));
         }
-        if let Some(i) = times.iter().position(|t| !t.is_finite()) {
-            return Err(Error::invalid(format!("motion.times[{i}]"), "is not finite"));
-        }
-        if let Some(i) = times.windows(2).position(|w| !(w[1] > w[0])) {
-            return Err(Error::invalid(format!("motion.times[{}]", i + 1), format!("{} does not follow {}", times[i + 1], times[i])));
-        }
+        check_times(&times, "motion.times")?;
         self.times = Some(times);
         Ok(self)
     }
@@ -150,12 +145,7 @@ impl Motion {
         if times.is_empty() {
             return Err(Error::invalid("times", "no time to sample at"));
         }
-        if let Some(i) = times.iter().position(|t| !t.is_finite()) {
-            return Err(Error::invalid(format!("times[{i}]"), format!("{} is not finite", times[i])));
-        }
-        if let Some(i) = times.windows(2).position(|w| !(w[1] > w[0])) {
-            return Err(Error::invalid(format!("times[{}]", i + 1), format!("{} does not follow {}", times[i + 1], times[i])));
-        }
+        check_times(times, "times")?;
         let own: Vec<f64> = (0..nf).map(|f| self.time(f)).collect();
         let trs: Vec<(DVec3, DQuat, DVec3)> = self.local.iter().map(|m| m.to_scale_rotation_translation()).collect();
         let mut local = Vec::with_capacity(times.len() * nj);
@@ -206,6 +196,17 @@ impl Motion {
         out.times = None;
         Ok(out)
     }
+}
+
+/// Checks frame times: finite and strictly increasing; errors name `what[i]`.
+pub fn check_times(times: &[f64], what: &str) -> Result<()> {
+    if let Some(i) = times.iter().position(|t| !t.is_finite()) {
+        return Err(Error::invalid(format!("{what}[{i}]"), format!("{} is not finite", times[i])));
+    }
+    if let Some(i) = times.windows(2).position(|w| !(w[1] > w[0])) {
+        return Err(Error::invalid(format!("{what}[{}]", i + 1), format!("{} does not follow {}", times[i + 1], times[i])));
+    }
+    Ok(())
 }
 
 /// The last whole sample `n` of a span of `seconds` at `fps`, and whether the span ends on it:

@@ -22,6 +22,7 @@ pub(super) fn sample_stacks(scene: &ufbx::Scene, rig: &Rig, file: &str, warnings
     let sampler = Sampler::new(scene, rig);
     let joints = rig.skeleton.len();
     let mut total = 0usize;
+    let mut world = Vec::new();
     let mut animations = Vec::with_capacity(scene.anim_stacks.len());
     for stack in scene.anim_stacks.iter() {
         let name = stack.element.name.to_string();
@@ -46,7 +47,7 @@ pub(super) fn sample_stacks(scene: &ufbx::Scene, rig: &Rig, file: &str, warnings
         let mut local = Vec::with_capacity(frames * joints);
         for f in 0..frames {
             let t = begin + f as f64 / fps;
-            sampler.frame(scene, &stack.anim, t, &mut local).map_err(|e| super::ufbx_error(file, &e))?;
+            sampler.frame(scene, &stack.anim, t, &mut world, &mut local).map_err(|e| super::ufbx_error(file, &e))?;
         }
         let motion = Motion::new(rig.skeleton.clone(), fps, local).map_err(|e| Error::parse(file, 0, format!("animation stack '{name}': {e}")))?;
         animations.push(Animation { name, motion });
@@ -81,9 +82,11 @@ impl<'r> Sampler<'r> {
         Sampler { rig, needed, plain }
     }
 
-    /// Appends the skeleton's local transforms `[J]` at time `t` of `anim` to `out`.
-    pub(super) fn frame(&self, scene: &ufbx::Scene, anim: &ufbx::Anim, t: f64, out: &mut Vec<DMat4>) -> std::result::Result<(), Box<ufbx::Error>> {
-        let mut world = vec![DMat4::IDENTITY; scene.nodes.len()];
+    /// Appends the skeleton's local transforms `[J]` at time `t` of `anim` to `out`; `world` is
+    /// scratch space (node world transforms), reused across frames.
+    pub(super) fn frame(&self, scene: &ufbx::Scene, anim: &ufbx::Anim, t: f64, world: &mut Vec<DMat4>, out: &mut Vec<DMat4>) -> std::result::Result<(), Box<ufbx::Error>> {
+        world.clear();
+        world.resize(scene.nodes.len(), DMat4::IDENTITY);
         if self.plain {
             for &n in &self.needed {
                 let node = &scene.nodes[n];
@@ -125,8 +128,9 @@ mod tests {
 
     #[test]
     fn composed_local_transforms_match_ufbx_scene_evaluation() {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/characters/corpus/quaternius_male_casual_fbx/Male_Casual.fbx");
-        let Ok(bytes) = std::fs::read(&path) else { return };
+        let data = std::env::var_os("DERMIS_DATA").map(std::path::PathBuf::from).unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
+        let path = data.join("characters/corpus/quaternius_male_casual_fbx/Male_Casual.fbx");
+        let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e} (the shared data must be beside the repository)", path.display()));
         let root = super::super::load(&bytes, "Male_Casual.fbx").unwrap();
         let scene: &ufbx::Scene = &root;
         let rig = Rig::build(scene, "Male_Casual.fbx", &mut vec![]).unwrap();
@@ -136,9 +140,9 @@ mod tests {
         let mut worst = 0f64;
         for stack in scene.anim_stacks.iter() {
             for t in [stack.time_begin, 0.5 * (stack.time_begin + stack.time_end), stack.time_end] {
-                let (mut a, mut b) = (vec![], vec![]);
-                fast.frame(scene, &stack.anim, t, &mut a).unwrap();
-                slow.frame(scene, &stack.anim, t, &mut b).unwrap();
+                let (mut a, mut b, mut scratch) = (vec![], vec![], vec![]);
+                fast.frame(scene, &stack.anim, t, &mut scratch, &mut a).unwrap();
+                slow.frame(scene, &stack.anim, t, &mut scratch, &mut b).unwrap();
                 for (x, y) in a.iter().zip(&b) {
                     worst = worst.max((*x - *y).to_cols_array().iter().map(|d| d.abs()).fold(0.0, f64::max));
                 }

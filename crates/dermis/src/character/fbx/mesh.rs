@@ -104,8 +104,9 @@ pub(super) fn build(scene: &ufbx::Scene, rig: &Rig, file: &str, warnings: &mut V
                         }
                         let cp = *mesh.vertex_indices.get(corner).ok_or_else(|| what(format!("corner {corner} has no control point")))?;
                         let p = *mesh.vertices.get(cp as usize).ok_or_else(|| what(format!("corner {corner}: control point {cp} is past the {} points", mesh.vertices.len())))?;
-                        let n = attr3(&mesh.vertex_normal, corner).map_err(|m| what(format!("normals: {m}")))?;
-                        let uv = attr2(&mesh.vertex_uv, corner).map_err(|m| what(format!("UVs: {m}")))?;
+                        let (normal, uv) = (&mesh.vertex_normal, &mesh.vertex_uv);
+                        let n = corner_value(normal.exists, &normal.indices, &normal.values, corner).map_err(|m| what(format!("normals: {m}")))?;
+                        let uv = corner_value(uv.exists, &uv.indices, &uv.values, corner).map_err(|m| what(format!("UVs: {m}")))?;
                         let key = (cp, n.map_or([0; 3], |n| [n.x.to_bits(), n.y.to_bits(), n.z.to_bits()]), uv.map_or([0; 2], |u| [u.x.to_bits(), u.y.to_bits()]));
                         let next = (positions.len() - v_start) as u32;
                         let local = *unique.entry(key).or_insert(next);
@@ -164,21 +165,14 @@ pub(super) fn build(scene: &ufbx::Scene, rig: &Rig, file: &str, warnings: &mut V
     Ok(Built { mesh, parts, weights })
 }
 
-/// The per-corner value of a vertex attribute, checked; `None` where the mesh has none.
-fn attr3(a: &ufbx::VertexVec3, corner: usize) -> std::result::Result<Option<ufbx::Vec3>, String> {
-    if !a.exists {
+/// The per-corner value of a vertex attribute (ufbx's `exists`, `indices`, `values`),
+/// checked; `None` where the mesh has none.
+fn corner_value<T: Copy>(exists: bool, indices: &[u32], values: &[T], corner: usize) -> std::result::Result<Option<T>, String> {
+    if !exists {
         return Ok(None);
     }
-    let i = *a.indices.get(corner).ok_or_else(|| format!("corner {corner} has no index"))? as usize;
-    a.values.get(i).copied().map(Some).ok_or_else(|| format!("corner {corner}: index {i} is past the {} values", a.values.len()))
-}
-
-fn attr2(a: &ufbx::VertexVec2, corner: usize) -> std::result::Result<Option<ufbx::Vec2>, String> {
-    if !a.exists {
-        return Ok(None);
-    }
-    let i = *a.indices.get(corner).ok_or_else(|| format!("corner {corner} has no index"))? as usize;
-    a.values.get(i).copied().map(Some).ok_or_else(|| format!("corner {corner}: index {i} is past the {} values", a.values.len()))
+    let i = *indices.get(corner).ok_or_else(|| format!("corner {corner} has no index"))? as usize;
+    values.get(i).copied().map(Some).ok_or_else(|| format!("corner {corner}: index {i} is past the {} values", values.len()))
 }
 
 /// Control point `cp`'s (joint, weight) pairs with positive finite weight, checked against the

@@ -55,7 +55,7 @@ use glam::{DMat4, DVec4};
 use crate::character::gltf::{Animation, Scene};
 use crate::character::Character;
 use crate::error::{Error, Result};
-use crate::skeleton::Skeleton;
+use crate::skeleton::{unique_name, Skeleton};
 
 mod animation;
 mod mesh;
@@ -303,15 +303,9 @@ impl Rig {
                 return Err(Error::parse(file, 0, format!("bone '{}': its bind transform is singular or not finite", node.element.name)));
             }
             let base = if node.element.name.is_empty() { format!("node{i}") } else { node.element.name.to_string() };
-            let mut name = base.clone();
-            let mut k = 1;
-            while !used.insert(name.clone()) {
-                name = format!("{base}.{k}");
-                k += 1;
-            }
             joint_of_node[i] = Some(names.len());
             node_of_joint.push(i);
-            names.push(name);
+            names.push(unique_name(&base, &mut used));
             parents.push(parent_joint);
             world.push(b);
         }

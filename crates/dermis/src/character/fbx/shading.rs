@@ -107,13 +107,6 @@ fn file_bytes(tex: &ufbx::Texture, folder: Option<&Path>) -> Result<Vec<u8>, Str
 
 /// The MIME type of an encoded image, by its magic bytes, else by its extension.
 fn mime(bytes: &[u8], file_name: &str) -> String {
-    let by_magic = if bytes.starts_with(b"\x89PNG") {
-        Some("image/png")
-    } else if bytes.starts_with(b"\xFF\xD8\xFF") {
-        Some("image/jpeg")
-    } else {
-        None
-    };
     let ext = file_name.rsplit('.').next().unwrap_or("").to_ascii_lowercase();
     let by_ext = match ext.as_str() {
         "png" => "image/png",
@@ -125,5 +118,5 @@ fn mime(bytes: &[u8], file_name: &str) -> String {
         "webp" => "image/webp",
         _ => "application/octet-stream",
     };
-    by_magic.unwrap_or(by_ext).to_string()
+    Image::sniff_mime_type(bytes).unwrap_or(by_ext).to_string()
 }

@@ -105,16 +105,7 @@ fn read_image(ctx: &Ctx, image: &gltf::Image, folder: Option<&Path>) -> Result<I
             (bytes, mime_type.map(str::to_string), name)
         }
     };
-    let sniffed = if bytes.starts_with(b"\x89PNG\r\n\x1a\n") {
-        Some("image/png")
-    } else if bytes.starts_with(&[0xFF, 0xD8, 0xFF]) {
-        Some("image/jpeg")
-    } else if bytes.len() >= 12 && &bytes[..4] == b"RIFF" && &bytes[8..12] == b"WEBP" {
-        Some("image/webp")
-    } else {
-        None
-    };
-    let mime_type = declared.or(sniffed.map(str::to_string)).ok_or_else(|| ctx.err(&at, format!("{what}: neither a mimeType nor PNG/JPEG/WebP bytes")))?;
+    let mime_type = declared.or(Image::sniff_mime_type(&bytes).map(str::to_string)).ok_or_else(|| ctx.err(&at, format!("{what}: neither a mimeType nor PNG/JPEG/WebP bytes")))?;
     let name = image.name().map(str::to_string).or(file_name).unwrap_or_else(|| format!("image{i}"));
     Ok(Image { name, mime_type, bytes })
 }

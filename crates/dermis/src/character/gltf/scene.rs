@@ -12,7 +12,7 @@ use super::buffers::Ctx;
 use crate::character::{MorphTarget, Part as CharacterPart, PartKind};
 use crate::error::{Error, Result};
 use crate::mesh::{vertex_normals, Mesh, Weights};
-use crate::skeleton::Skeleton;
+use crate::skeleton::{unique_name, Skeleton};
 
 /// Parent node of every node; errors on a node with two parents or a cycle.
 pub(super) fn node_parents(doc: &Document, file: &str) -> Result<Vec<Option<usize>>> {
@@ -203,13 +203,7 @@ pub(super) fn build_rig(ctx: &Ctx, parents: &[Option<usize>], rest_world: &[DMat
         };
         joint_of_node.insert(node, j);
         let base = ctx.doc.nodes().nth(node).and_then(|n| n.name().map(str::to_string)).unwrap_or_else(|| format!("node{node}"));
-        let mut name = base.clone();
-        let mut k = 1;
-        while !used_names.insert(name.clone()) {
-            name = format!("{base}.{k}");
-            k += 1;
-        }
-        names.push(name);
+        names.push(unique_name(&base, &mut used_names));
         skel_parents.push(parent_joint);
         rest_local.push(local);
         joints.push(JointNode { node, folded });
