@@ -14,6 +14,11 @@ use glam::{DMat4, DVec3};
 
 use crate::error::{Error, Result};
 
+mod names;
+pub mod roles;
+
+pub use names::{Finger, Side};
+
 /// A joint hierarchy with its rest (bind) pose.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Skeleton {
