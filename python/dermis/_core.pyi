@@ -615,6 +615,11 @@ class Retargeted:
     @property
     def map_source(self) -> str: ...
     @property
+    def roles(self) -> list[dict[str, Any]]:
+        """The map's rows: role, character joint, motion joint, confidence (0-1), evidence."""
+    @property
+    def map_notes(self) -> list[str]: ...
+    @property
     def scale(self) -> float: ...
     @property
     def floor_bones(self) -> list[str]:
@@ -633,8 +638,15 @@ def range_of_motion() -> Motion:
 def range_of_motion_segments() -> list[dict[str, Any]]:
     """Which frames of :func:`range_of_motion` hold which pose."""
 
-def retarget(motion: Motion, character: Character, mapping: dict[str, str] | str | os.PathLike[str] | None = None, floor_contact: bool = True) -> Retargeted:
+def retarget(motion: Motion, character: Character, mapping: dict[str, str | None] | str | os.PathLike[str] | None = None, floor_contact: bool = True) -> Retargeted:
     """Put ``motion`` onto ``character``'s skeleton."""
+
+LOW_CONFIDENCE: float
+
+def joint_map(motion: Motion, character: Character, mapping: dict[str, str | None] | str | os.PathLike[str] | None = None) -> dict[str, str]:
+    """The joint map ``{character_joint: motion_joint}`` found from both skeletons' joint roles."""
+def joint_roles(motion: Motion, character: Character, mapping: dict[str, str | None] | str | os.PathLike[str] | None = None) -> tuple[list[dict[str, Any]], list[str]]:
+    """The joint map's rows (role, joints, confidence, evidence) and the inference's notes."""
 def weight_methods() -> list[str]:
     """Names of the skin-weight methods."""
 

@@ -53,6 +53,8 @@ class AnimateResult:
     num_vertices: int = 0
     num_joints: int = 0
     metrics: dict | None = None
+    roles: list[dict] = field(default_factory=list)
+    map_notes: list[str] = field(default_factory=list)
 
     @contextmanager
     def stage(self, name: str) -> Iterator[None]:
@@ -74,9 +76,27 @@ class AnimateResult:
         total = sum(s.seconds for s in self.stages)
         lines.append(f"  {'total':<16}{total:>10.3f}{peak_memory_mb():>12.0f}")
         lines.append("")
+        lines.extend(self.roles_summary())
         for label, path in self.outputs.items():
             lines.append(f"  {label:<10}{path}")
         return "\n".join(lines)
+
+    def roles_summary(self) -> list[str]:
+        """The main roles the joint map used (character joint <- motion joint), and a warning
+        for each mapped joint below :data:`dermis.LOW_CONFIDENCE`."""
+        if not self.roles:
+            return []
+        main = ("pelvis", "chest", "head", "thigh", "shin", "foot", "upper_arm", "forearm", "hand")
+        shown = [r for r in self.roles if r["role"].split(".")[0] in main or r["role"] == "user"]
+        lines = [f"  roles ({len(self.roles)} joints mapped; 'dermis map' shows all):"]
+        for i in range(0, len(shown), 4):
+            lines.append("    " + "   ".join(f"{r['role']} {r['character']} <- {r['motion']}" for r in shown[i:i + 4]))
+        for r in self.roles:
+            if r["confidence"] < dermis.LOW_CONFIDENCE:
+                lines.append(f"  warning: {r['role']} {r['character']} <- {r['motion']} has confidence {r['confidence']:.2f}; "
+                             "check it with 'dermis map' or fix it with --map")
+        lines.append("")
+        return lines
 
 
 def parse_frames(spec: str | None, num_frames: int) -> slice:
@@ -224,6 +244,7 @@ def animate(
                          start=sel.start, stop=sel.stop, max_influences=max_influences)
     _record_job(result, job)
     result.choices["map"] = job.retargeted.map_source
+    result.roles, result.map_notes = job.retargeted.roles, job.retargeted.map_notes
     rate = float(fps) if fps else float(job.fps)
     result.num_frames, result.num_vertices = job.num_frames, int(character.vertices.shape[0])
     result.num_joints = len(character.skeleton)

@@ -26,8 +26,8 @@ pub fn joint_map_arg(mapping: Option<&Bound<'_, PyAny>>) -> PyResult<Option<Join
     match mapping {
         None => Ok(None),
         Some(m) if m.is_instance_of::<PyDict>() => {
-            let pairs: BTreeMap<String, String> = m.extract()?;
-            Ok(Some(JointMap { pairs: pairs.into_iter().collect(), source: "user".to_string() }))
+            let pairs: BTreeMap<String, Option<String>> = m.extract()?;
+            Ok(Some(JointMap::user(pairs.into_iter().map(|(c, m)| (c, m.unwrap_or_default())).collect())))
         }
         Some(m) => {
             let path: std::path::PathBuf = m.extract().map_err(|_| invalid("mapping", "a joint map is a dict, the path of a JSON file, or None"))?;
@@ -77,7 +77,7 @@ pub struct PyAnimated {
 impl PyAnimated {
     #[getter]
     fn retargeted(&self) -> PyRetargeted {
-        PyRetargeted { inner: self.inner.retargeted.clone(), source: self.inner.map.source.clone(), source_names: self.source_names.clone() }
+        PyRetargeted { inner: self.inner.retargeted.clone(), map: self.inner.map.clone(), source_names: self.source_names.clone() }
     }
 
     #[getter]

@@ -4,12 +4,13 @@ use std::collections::BTreeMap;
 
 use dermis::character::procedural::{procedural_character as build_character, procedural_skeleton};
 use dermis::character::range_of_motion::range_of_motion as build_range_of_motion;
-use dermis::retarget::{match_posture, read_joint_map, JointMap, RetargetOptions, Retargeted};
+use dermis::retarget::{joint_map_for, match_posture, JointMap, RetargetOptions, Retargeted};
 use numpy::{IntoPyArray, PyArray4};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::character::PyCharacter;
+use crate::job::joint_map_arg;
 use crate::convert::to_py_err;
 use crate::convert::mat4s_to_array4 as mats_to_array4;
 use crate::motion::PyMotion;
@@ -82,7 +83,8 @@ fn range_of_motion_segments<'py>(py: Python<'py>) -> PyResult<Vec<Bound<'py, PyD
 #[pyclass(name = "Retargeted", module = "dermis", frozen)]
 pub struct PyRetargeted {
     pub inner: Retargeted,
-    pub source: String,
+    /// The joint map used, with its roles.
+    pub map: JointMap,
     /// Joint names of the source motion, for `mapping`.
     pub source_names: Vec<String>,
 }
@@ -115,10 +117,24 @@ impl PyRetargeted {
         self.inner.mapping.iter().map(|&(t, s)| (c[t].clone(), m[s].clone())).collect()
     }
 
-    /// Where the map came from, e.g. ``"cmu-bvh -> makehuman"`` or ``"user"``.
+    /// Where the map came from: ``"roles"`` (inferred on both skeletons), ``"user"``,
+    /// ``"roles + user"`` (a partial user map over the inferred one), ``"own skeleton"``.
     #[getter]
     fn map_source(&self) -> String {
-        self.source.clone()
+        self.map.source.clone()
+    }
+
+    /// The map's rows: ``[{"role", "character", "motion", "confidence", "evidence"}]``, one per
+    /// mapped joint (``role`` is ``"user"`` for a pair given with ``mapping``).
+    #[getter]
+    fn roles<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyDict>>> {
+        role_rows(py, &self.map)
+    }
+
+    /// What the role inference noted (missing roles, names that contradict the side, …).
+    #[getter]
+    fn map_notes(&self) -> Vec<String> {
+        self.map.notes.clone()
     }
 
     /// Root translation scale (leg-length ratio, including the unit change).
@@ -149,7 +165,7 @@ impl PyRetargeted {
             self.inner.motion.num_frames(),
             self.inner.motion.skeleton.len(),
             self.inner.mapping.len(),
-            self.source
+            self.map.source
         )
     }
 }
@@ -163,9 +179,10 @@ impl PyRetargeted {
 /// character : Character
 /// mapping : dict, str or os.PathLike, optional
 ///     ``{"character_joint": "motion_joint", ...}``, or the path of a JSON file holding one.
-///     Default: the built-in presets (CMU ASF, CMU BVH, MakeHuman, CesiumMan, Mixamo, Rigify)
-///     that best match the two skeletons' names. Character joints without a source keep their
-///     rest rotation relative to their parent.
+///     A value ``None`` leaves that character joint unmapped. Default: the map found by
+///     inferring joint roles on both skeletons (:func:`joint_map`); a given map overrides only
+///     the joints it names. Character joints without a source keep their rest rotation
+///     relative to their parent.
 ///
 /// floor_contact : bool
 ///     Raise the root per frame, smoothed over 0.1 s, just enough that no skin point of the
@@ -184,20 +201,9 @@ impl PyRetargeted {
 #[pyfunction]
 #[pyo3(signature = (motion, character, mapping=None, floor_contact=true))]
 fn retarget<'py>(py: Python<'py>, motion: &PyMotion, character: &PyCharacter, mapping: Option<&Bound<'py, PyAny>>, floor_contact: bool) -> PyResult<PyRetargeted> {
-    let map = match mapping {
-        None => None,
-        Some(m) if m.is_instance_of::<PyDict>() => {
-            let pairs: BTreeMap<String, String> = m.extract()?;
-            Some(JointMap { pairs: pairs.into_iter().collect(), source: "user".to_string() })
-        }
-        Some(m) => {
-            let path: std::path::PathBuf = m.extract()?;
-            Some(read_joint_map(&path).map_err(to_py_err)?)
-        }
-    };
+    let map = joint_map_arg(mapping)?;
     let (map, inner) = py.allow_threads(|| match_posture(&motion.inner, &character.inner, map.as_ref(), &RetargetOptions { floor_contact })).map_err(to_py_err)?;
-    let source = map.source.clone();
-    Ok(PyRetargeted { inner, source, source_names: motion.inner.skeleton.names.clone() })
+    Ok(PyRetargeted { inner, map, source_names: motion.inner.skeleton.names.clone() })
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -206,5 +212,72 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(range_of_motion, m)?)?;
     m.add_function(wrap_pyfunction!(range_of_motion_segments, m)?)?;
     m.add_function(wrap_pyfunction!(retarget, m)?)?;
+    m.add_function(wrap_pyfunction!(joint_map, m)?)?;
+    m.add("LOW_CONFIDENCE", dermis::retarget::LOW_CONFIDENCE)?;
+    m.add_function(wrap_pyfunction!(joint_roles, m)?)?;
     Ok(())
+}
+
+/// The rows of a map, for Python.
+fn role_rows<'py>(py: Python<'py>, map: &JointMap) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    map.roles
+        .iter()
+        .map(|r| {
+            let d = PyDict::new(py);
+            d.set_item("role", &r.role)?;
+            d.set_item("character", &r.character)?;
+            d.set_item("motion", &r.motion)?;
+            d.set_item("confidence", r.confidence)?;
+            d.set_item("evidence", &r.evidence)?;
+            Ok(d)
+        })
+        .collect()
+}
+
+/// The map :func:`retarget` would use, without retargeting.
+fn find_map(motion: &PyMotion, character: &PyCharacter, mapping: Option<&Bound<'_, PyAny>>) -> PyResult<JointMap> {
+    let user = joint_map_arg(mapping)?;
+    let auto = joint_map_for(&character.inner, &motion.inner.skeleton);
+    match (user, auto) {
+        (Some(u), Ok(a)) => Ok(a.overridden_by(&u)),
+        (Some(u), Err(_)) => Ok(u),
+        (None, a) => a.map_err(to_py_err),
+    }
+}
+
+/// The joint map from a motion's skeleton to a character's, found from the joint roles of
+/// both (the pelvis, spine, legs, arms, hands and fingers from the hierarchy and the rest
+/// pose; names only as evidence; a VRM humanoid map as the truth).
+///
+/// Parameters
+/// ----------
+/// motion : Motion
+/// character : Character
+/// mapping : dict, str or os.PathLike, optional
+///     A partial map that overrides the joints it names (``None`` values unmap a joint).
+///
+/// Returns
+/// -------
+/// dict
+///     ``{"character_joint": "motion_joint"}``, what :func:`retarget` and ``--map`` read.
+///
+/// Raises
+/// ------
+/// dermis.RetargetError
+///     Either skeleton is not a biped (the message says what was found: limb chains, a
+///     horizontal spine) and no mapping was given.
+#[pyfunction]
+#[pyo3(signature = (motion, character, mapping=None))]
+fn joint_map(motion: &PyMotion, character: &PyCharacter, mapping: Option<&Bound<'_, PyAny>>) -> PyResult<BTreeMap<String, String>> {
+    Ok(find_map(motion, character, mapping)?.pairs.into_iter().filter(|(_, m)| !m.is_empty()).collect())
+}
+
+/// The joint map with its evidence: ``(rows, notes)``, rows as in :attr:`Retargeted.roles`
+/// (role, character joint, motion joint, confidence 0–1, evidence), notes what the inference
+/// found missing or contradictory. Same arguments as :func:`joint_map`.
+#[pyfunction]
+#[pyo3(signature = (motion, character, mapping=None))]
+fn joint_roles<'py>(py: Python<'py>, motion: &PyMotion, character: &PyCharacter, mapping: Option<&Bound<'py, PyAny>>) -> PyResult<(Vec<Bound<'py, PyDict>>, Vec<String>)> {
+    let map = find_map(motion, character, mapping)?;
+    Ok((role_rows(py, &map)?, map.notes.clone()))
 }

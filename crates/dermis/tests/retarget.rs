@@ -6,8 +6,9 @@ mod common;
 use dermis::character::procedural::procedural_character;
 use dermis::character::{load_makehuman, read_gltf, Character};
 use dermis::motion::{read_acclaim, read_bvh, AcclaimOptions, Motion};
-use dermis::retarget::presets::{best_preset, find_joint};
-use dermis::retarget::{auto_joint_map, bone_direction_cosines, retarget, retarget_with_options, RetargetOptions};
+use dermis::retarget::{bone_direction_cosines, character_roles, joint_map_for, retarget, retarget_with_options, RetargetOptions};
+use dermis::skeleton::roles::Role;
+use dermis::skeleton::Side;
 use dermis::weights::Weights;
 use glam::DMat4;
 
@@ -39,13 +40,16 @@ fn motions() -> Vec<(String, Motion)> {
     out
 }
 
-/// Rest length of the character's left leg (thigh + shin), from its preset roles.
+/// The joint with `role` on the character (inferred roles).
+fn role_joint(c: &Character, role: Role) -> usize {
+    character_roles(c).unwrap().joint(role).unwrap_or_else(|| panic!("{}: no {role}", c.name))
+}
+
+/// Rest length of the character's left leg (thigh + shin), from its roles.
 fn leg_length(c: &Character) -> f64 {
-    let (preset, _) = best_preset(&c.skeleton).unwrap();
-    let roles = preset.roles();
-    let joint = |role: &str| find_joint(&c.skeleton, &roles.iter().find(|(r, _)| r == role).unwrap().1).unwrap();
+    let joint = |r: Role| role_joint(c, r);
     let p = c.skeleton.rest_positions();
-    (p[joint("leg.L")] - p[joint("upleg.L")]).length() + (p[joint("foot.L")] - p[joint("leg.L")]).length()
+    (p[joint(Role::Shin(Side::Left))] - p[joint(Role::Thigh(Side::Left))]).length() + (p[joint(Role::Foot(Side::Left))] - p[joint(Role::Shin(Side::Left))]).length()
 }
 
 /// The character's weights: authored ones, else (the procedural character) each vertex bound
@@ -109,7 +113,7 @@ fn every_motion_onto_every_character() {
     let chars = characters();
     for (name, motion) in motions() {
         for c in &chars {
-            let map = auto_joint_map(&c.skeleton, &motion.skeleton).unwrap_or_else(|e| panic!("{name} -> {}: {e}", c.name));
+            let map = joint_map_for(c, &motion.skeleton).unwrap_or_else(|e| panic!("{name} -> {}: {e}", c.name));
             let r = retarget(&motion, c, &map).unwrap_or_else(|e| panic!("{name} -> {}: {e}", c.name));
             let nt = c.skeleton.len();
             assert_eq!(r.motion.num_frames(), motion.num_frames());
@@ -150,7 +154,7 @@ fn walking_feet_stay_on_the_floor() {
     for walk_name in WALKS {
         let walk = read_bvh(common::data_file(&format!("mocap/bvh/{walk_name}.bvh"))).unwrap().motion;
         for (c, w) in chars.iter().zip(&weights) {
-            let map = auto_joint_map(&c.skeleton, &walk.skeleton).unwrap();
+            let map = joint_map_for(c, &walk.skeleton).unwrap();
             let r = retarget(&walk, c, &map).unwrap();
             let nt = c.skeleton.len();
             let rest = c.skeleton.rest_positions();
@@ -190,9 +194,7 @@ fn walking_feet_stay_on_the_floor() {
             if walk_name.contains("131") {
                 let hips = r.hips;
                 let travel = r.world[(r.motion.num_frames() - 1) * nt + hips].w_axis.truncate() - r.world[hips].w_axis.truncate();
-                let (preset, _) = best_preset(&c.skeleton).unwrap();
-                let role = |name: &str| find_joint(&c.skeleton, &preset.roles().iter().find(|(r, _)| r == name).unwrap().1).unwrap();
-                let forward = (rest[role("toe.L")] - rest[role("foot.L")]).with_y(0.0).normalize();
+                let forward = (rest[role_joint(c, Role::Toe(Side::Left))] - rest[role_joint(c, Role::Foot(Side::Left))]).with_y(0.0).normalize();
                 let along = travel.with_y(0.0).normalize().dot(forward);
                 assert!(travel.with_y(0.0).length() > 1.0 && along > 0.8, "{walk_name} -> {}: walks {travel} but its feet point {forward}", c.name);
             }

@@ -150,7 +150,7 @@ fn non_humanoids_are_refused_saying_what_was_found() {
         let (_, roles) = character_roles(path);
         let e = roles.expect_err(path).to_string();
         eprintln!("{path}: {e}");
-        assert!(e.contains(says) && e.contains("limb pair") && e.contains("--map"), "{path}: {e}");
+        assert!(e.contains(says) && e.contains("limb chains") && e.contains("--map"), "{path}: {e}");
         assert!(matches!(infer_roles(&character(path).skeleton, &RoleHints::default()), Err(dermis::Error::Retarget { .. })), "{path}");
     }
 }

@@ -2,7 +2,7 @@
 //!
 //! Inputs: a [`Motion`] (source skeleton `S`, frames) and a [`Character`] (target skeleton `T`,
 //! inverse bind matrices), plus a joint map `m`: target joint `j` ← source joint `m(j)`
-//! (from [`presets::auto_joint_map`] or a user file). Target joints without a source follow
+//! (from the joint roles of both skeletons, [`joint_map_for`], or a user file). Target joints without a source follow
 //! their parent, keeping their rest local rotation.
 //!
 //! # Formulas
@@ -72,7 +72,7 @@
 //!    `K[f, j] = W[f, j] · inverse_bind[j]` `[F·J]`.
 
 mod contact;
-pub mod presets;
+pub mod map;
 mod transfer;
 
 use glam::{DMat3, DMat4, DQuat, DVec3};
@@ -83,7 +83,7 @@ use crate::motion::Motion;
 use crate::skeleton::{forward_kinematics, Skeleton};
 
 pub use contact::CONTACT_SMOOTHING_S;
-pub use presets::{auto_joint_map, joint_map_for, parse_joint_map, read_joint_map, JointMap};
+pub use map::{character_roles, joint_map_for, joint_map_json, motion_roles, pair_roles, parse_joint_map, read_joint_map, JointMap, MappedRole, LOW_CONFIDENCE};
 
 /// A primary bone: character joints `(joint, child)` driven by motion joints `(joint, child)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -188,7 +188,7 @@ fn is_ancestor(s: &Skeleton, a: usize, mut b: usize) -> bool {
 /// Resolves `(character name, motion name)` pairs to indices, checking every name.
 fn resolve_map(map: &JointMap, target: &Skeleton, source: &Skeleton) -> Result<Vec<Option<usize>>> {
     let mut m = vec![None; target.len()];
-    for (t, s) in &map.pairs {
+    for (t, s) in map.pairs.iter().filter(|(_, s)| !s.is_empty()) {
         let tj = target.index_of(t).ok_or_else(|| Error::retarget(format!("joint map: character joint '{t}' does not exist in the character's skeleton")))?;
         let sj = source.index_of(s).ok_or_else(|| Error::retarget(format!("joint map: motion joint '{s}' (for character joint '{t}') does not exist in the motion's skeleton")))?;
         if m[tj].is_some() {
@@ -418,11 +418,14 @@ pub fn play_on_own_skeleton(motion: &Motion, character: &Character) -> Result<Re
 pub fn match_posture(motion: &Motion, character: &Character, map: Option<&JointMap>, options: &RetargetOptions) -> Result<(JointMap, Retargeted)> {
     if map.is_none() && is_own_skeleton(motion, character) {
         let pairs = character.skeleton.names.iter().map(|n| (n.clone(), n.clone())).collect();
-        return Ok((JointMap { pairs, source: "own skeleton".to_string() }, play_on_own_skeleton(motion, character)?));
+        return Ok((JointMap { pairs, source: "own skeleton".to_string(), roles: Vec::new(), notes: Vec::new() }, play_on_own_skeleton(motion, character)?));
     }
-    let map = match map {
-        Some(m) => m.clone(),
-        None => joint_map_for(character, &motion.skeleton)?,
+    // A user map overrides the joints it names; where the roles cannot be found (not a
+    // biped), it is the whole map.
+    let map = match (map, joint_map_for(character, &motion.skeleton)) {
+        (Some(user), Ok(auto)) => auto.overridden_by(user),
+        (Some(user), Err(_)) => user.clone(),
+        (None, auto) => auto?,
     };
     let r = retarget_with_options(motion, character, &map, options)?;
     Ok((map, r))

@@ -221,10 +221,11 @@ fn bad_maps_and_motions_are_named() {
 }
 
 #[test]
-fn auto_map_pairs_cmu_names_with_themselves() {
+fn roles_pair_cmu_joints_with_themselves() {
     let c = procedural_character();
-    let map = auto_joint_map(&c.skeleton, &procedural_skeleton()).unwrap();
-    assert_eq!(map.pairs.len(), 31);
+    let map = joint_map_for(&c, &procedural_skeleton()).unwrap();
+    // Every joint but the palms (`lhand`, `rhand`: between the wrist and the fingers).
+    assert_eq!(map.pairs.len(), 29, "{:?}", map.pairs);
     assert!(map.pairs.iter().all(|(a, b)| a == b));
 }
 

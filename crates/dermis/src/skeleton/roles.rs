@@ -367,6 +367,8 @@ struct Pair {
     members: [usize; 2],
     /// Unit normal of the mirror plane, from member 1 towards member 0.
     normal: DVec3,
+    /// Mean mirror mismatch over the limb's reach.
+    asymmetry: f64,
     /// Path length of the longer member's main chain.
     length: f64,
     /// Active joints of each member's chain.
@@ -411,10 +413,14 @@ fn symmetric_pairs(rig: &Rig) -> Vec<Pair> {
                 let chain = |m: usize| rig.main_path(m, &|j| (rig.p[j] - rig.p[c]).length());
                 let (pa, pb) = (chain(a), chain(b));
                 let len = |path: &[usize]| path.windows(2).map(|w| (rig.p[w[1]] - rig.p[w[0]]).length()).sum::<f64>();
-                pairs.push(Pair { parent: c, members: [a, b], normal, length: len(&pa).max(len(&pb)), chain_joints: pa.len().min(pb.len()) });
+                pairs.push(Pair { parent: c, members: [a, b], normal, asymmetry, length: len(&pa).max(len(&pb)), chain_joints: pa.len().min(pb.len()) });
             }
         }
     }
+    // Each limb in one pair, its best mirror (eight spider legs mirror each other pairwise).
+    pairs.sort_by(|a, b| a.asymmetry.total_cmp(&b.asymmetry));
+    let mut paired = HashSet::new();
+    pairs.retain(|q| !paired.contains(&q.members[0]) && !paired.contains(&q.members[1]) && paired.insert(q.members[0]) && paired.insert(q.members[1]));
     // Outermost only: drop pairs inside a member of another pair (fingers, toes).
     let inside: Vec<bool> = pairs.iter().map(|q| pairs.iter().any(|o| o.members.iter().any(|&m| m == q.parent || rig.is_ancestor(m, q.parent)))).collect();
     pairs.into_iter().zip(inside).filter(|(_, i)| !i).map(|(p, _)| p).collect()
@@ -506,7 +512,7 @@ fn body_plan(rig: &Rig, limbs: &[Pair]) -> std::result::Result<BodyPlan, String>
         }
     }
     let describe = |q: &Pair| format!("'{}'/'{}'", rig.sk.names[q.members[0]], rig.sk.names[q.members[1]]);
-    let found = format!("{} limb pair{} ({})", limbs.len(), if limbs.len() == 1 { "" } else { "s" }, limbs.iter().map(describe).collect::<Vec<_>>().join(", "));
+    let found = format!("{} limb chains in {} mirrored pair{} ({})", 2 * limbs.len(), limbs.len(), if limbs.len() == 1 { "" } else { "s" }, limbs.iter().map(describe).collect::<Vec<_>>().join(", "));
     let Some(plan) = best else {
         return Err(if limbs.len() < 2 { format!("found {found}: a biped has two legs and two arms") } else { format!("found {found}, all hanging from one joint: no spine between legs and arms") });
     };
