@@ -85,7 +85,7 @@ use crate::skeleton::{forward_kinematics, Skeleton};
 
 pub use contact::CONTACT_SMOOTHING_S;
 pub use presets::{auto_joint_map, joint_map_for, parse_joint_map, read_joint_map, JointMap};
-pub use quality::{flexion_angles, foot_skin_points, retarget_quality, retarget_quality_with_skin, BoneAgreement, Foot, FootQuality, Limb, LimbQuality, Penetration, QualityOptions, RetargetQuality};
+pub use quality::{flexion_angles, foot_skin_points, retarget_quality, retarget_quality_with_skin, BoneAgreement, Foot, FootQuality, Limb, LimbQuality, Penetration, QualityOptions, RetargetQuality, Skating};
 
 /// A primary bone: character joints `(joint, child)` driven by motion joints `(joint, child)`.
 #[derive(Debug, Clone, Copy, PartialEq)]

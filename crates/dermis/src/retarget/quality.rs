@@ -34,23 +34,41 @@
 //!   its ankle and toe joints with the lowest lift (the heel at heel strike, the toe at
 //!   toe-off); its lift is the foot's lift `h[f]`.
 //! * **Planted step** `(f − 1, f)`: both frames *low* (`h ≤ plant_height · L`) and the
-//!   horizontal speed of frame `f`'s contact joint over the step,
-//!   `d[f] / (t[f] − t[f − 1])` with `d[f] = |(p[f, k] − p[f − 1, k])ₓ𝓏|`, at most
-//!   `plant_speed · L` per second. A frame is **planted** when it belongs to a planted step.
-//!   The speed test keeps a foot that skims the floor in its swing from counting as planted.
-//! * **Skating**: the horizontal drift of a planted foot, `D = Σ d[f]` over the planted steps
-//!   (`skating_drift`), the mean drift speed `D / T` over their total duration `T`
-//!   (`skating_mean_speed`, units per second) and the fastest planted step
-//!   (`skating_max_speed`). A perfectly planted foot has `D = 0`; the speed threshold bounds
-//!   what counts, so a fast slide shows as fewer planted frames, not as skating.
+//!   horizontal speed of frame `f`'s contact joint `k` over the step,
+//!   `|d[f]| / (t[f] − t[f − 1])` with `d[f] = (p[f, k] − p[f − 1, k])` less its `y`, at most
+//!   `plant_speed · L` per second. A frame is **planted** when it belongs to a planted step;
+//!   a **plant** is a run of consecutive planted steps. A walking toe clears the floor by as
+//!   little as 1–2 cm in its swing, so height alone cannot tell a plant; the speed does.
+//! * **Skating**: the **drift** `D = Σ |d[f]|` over the planted steps (the path the contact
+//!   travels), the mean drift speed `D / T` over their total duration `T`, the fastest planted
+//!   step, and the **slide** `N = Σ_plants |Σ_{f ∈ plant} d[f]|` (how far each plant ends up
+//!   from where it landed, summed). A perfectly planted foot has `D = N = 0`. Mocap jitter and
+//!   the roll over heel and toe add to `D` (at 120 fps, half a millimetre of jitter per frame
+//!   is 6 cm/s) but cancel in `N`. The speed threshold bounds what counts: a foot that slides
+//!   faster, or hovers above the band, shows as fewer planted frames, not as more skating.
+//! * **Source skating**: the same on the source's foot (the motion joints mapped to the
+//!   ankle and toe, `Retargeted::mapping`), carried into the character's space as the
+//!   retarget carries the hips, `s·A·q[f, i]` (`Retargeted::scale`, `Retargeted::axes`), with
+//!   the same thresholds in the character's `L`. A BVH or ASF rest pose stands on no floor, so
+//!   the source's standing heights are its joints' lowest over the clip. It is the baseline:
+//!   what the clip itself drifts (markers, solver, the roll), and how often it plants. A
+//!   character foot that plants much less often than the source's slides or hovers.
 //! * **Floor penetration** at frame `f`: `max(0, floor − min_k p[f, k].y)` over the foot's
 //!   joints (or its skin points, [`retarget_quality_with_skin`]), `floor` the character's rest
-//!   floor height; reported: the deepest, its frame, and the number of frames deeper than
-//!   `penetration_tolerance · L`. Joints sit inside the foot, so joint penetration flags only
-//!   gross sinking; skin points measure what shows.
+//!   floor height; reported: the deepest, its frame, the number of frames deeper than
+//!   `penetration_tolerance · L`, and the lowest height reached (a foot hovering over the
+//!   floor all clip long stays above 0). Joints sit inside the foot, so joint penetration
+//!   flags only gross sinking; skin points measure what shows.
 //! * **Bone-direction agreement**: the cosines of [`bone_direction_cosines`] (`[F·B]`, 1 when
 //!   a character bone points exactly the way the source's bone gives it): mean, min (and which
 //!   bone and frame), and the share of bone-frames at or above `aligned_cosine`.
+//!
+//! # Typical figures
+//! CMU 131_01 (a walk, 120 fps) with the default options (tests/retarget_quality.rs): the
+//! source's own feet plant in 56–58% of the frames and slide 1.7% of the leg per plant
+//! (1.4 cm), drifting 9–12% of the leg per second while planted; on MakeHuman and the
+//! procedural character the feet plant about as often and slide 1.5–2.1% per plant. Flexion
+//! errors are 0 there: the retarget points every limb bone along the source's.
 
 use glam::DVec3;
 
@@ -88,11 +106,13 @@ pub struct QualityOptions {
     /// The leg length `L` in character units; `None` (default): the mean rest length
     /// (upper + lower bone) of the limbs whose lower joint is a foot's ankle.
     pub leg_length: Option<f64>,
-    /// A foot is low when its lift is at most this many `L` (default 0.05: 4.5 cm on a 0.9 m
-    /// leg; a walking foot clears the floor by 10–20 cm in its swing).
+    /// A foot is low when its lift is at most this many `L` (default 0.08: 6.4 cm on a 0.8 m
+    /// leg; a heel rises 20–30 cm in a walk's swing). Wide enough that a foot the retarget
+    /// leaves hovering a few centimetres up (CesiumMan's left foot on CMU 131_01, 5% of its
+    /// leg at the lowest) still plants, and its drift is measured.
     pub plant_height: f64,
     /// A step is planted when the contact joint moves at most this many `L` per second
-    /// horizontally (default 0.5: 0.45 m/s on a 0.9 m leg, a third of a walk's speed and a
+    /// horizontally (default 0.3: 0.24 m/s on a 0.8 m leg, a fifth of a walk's speed and a
     /// tenth of a swinging foot's).
     pub plant_speed: f64,
     /// A frame counts as penetrating when deeper than this many `L` (default 0.001: a
@@ -104,7 +124,7 @@ pub struct QualityOptions {
 
 impl Default for QualityOptions {
     fn default() -> Self {
-        QualityOptions { leg_length: None, plant_height: 0.05, plant_speed: 0.5, penetration_tolerance: 0.001, aligned_cosine: 0.99 }
+        QualityOptions { leg_length: None, plant_height: 0.08, plant_speed: 0.3, penetration_tolerance: 0.001, aligned_cosine: 0.99 }
     }
 }
 
@@ -139,30 +159,55 @@ pub struct Penetration {
     pub worst_frame: usize,
     /// Frames deeper than [`QualityOptions::penetration_tolerance`].
     pub frames: usize,
+    /// The lowest the foot comes over the clip, height above the floor (negative: `−max`):
+    /// a foot that stays well above it never touches the floor.
+    pub lowest: f64,
+}
+
+/// Skating of one foot over the clip (module docs for the definitions); lengths in character
+/// units, and in leg lengths `L`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Skating {
+    /// Frames that belong to a planted step.
+    pub planted_frames: usize,
+    /// Planted steps (pairs of consecutive frames) and their total duration `T`, seconds.
+    pub planted_steps: usize,
+    pub planted_seconds: f64,
+    /// Plants: runs of consecutive planted steps (a walk plants each foot once a stride; one
+    /// step over the speed threshold splits a plant in two).
+    pub plants: usize,
+    /// Drift `D`: the path the contact joint travels horizontally over the planted steps,
+    /// units, and in leg lengths.
+    pub drift: f64,
+    pub drift_leg: f64,
+    /// Mean drift speed `D / T` while planted, units per second (0 without planted steps),
+    /// and in leg lengths per second.
+    pub mean_speed: f64,
+    pub mean_speed_leg: f64,
+    /// The fastest planted step, units per second, and in leg lengths per second.
+    pub max_speed: f64,
+    pub max_speed_leg: f64,
+    /// Slide `N`: the net horizontal displacement of each plant, summed over the plants,
+    /// units, and in leg lengths. Jitter and the roll back and forth over heel and toe add to
+    /// the drift but cancel here; what is left is where the foot ends up away from where it
+    /// landed.
+    pub slide: f64,
+    pub slide_leg: f64,
+    /// The lowest lift of the foot over the clip, units: below 0 it sinks below its standing
+    /// height, above `plant_height · L` it never comes down to plant. (Always 0 on the source,
+    /// whose standing heights are its lowest.)
+    pub min_lift: f64,
 }
 
 /// Skating and penetration of one foot over the clip (module docs for the definitions).
 #[derive(Debug, Clone, PartialEq)]
 pub struct FootQuality {
     pub label: String,
-    /// Frames that belong to a planted step.
-    pub planted_frames: usize,
-    /// Planted steps (pairs of consecutive frames) and their total duration `T`, seconds.
-    pub planted_steps: usize,
-    pub planted_seconds: f64,
-    /// Total horizontal drift `D` over the planted steps, character units, and in leg lengths.
-    pub skating_drift: f64,
-    pub skating_drift_leg: f64,
-    /// Mean drift speed `D / T` while planted, units per second (0 without planted steps),
-    /// and in leg lengths per second.
-    pub skating_mean_speed: f64,
-    pub skating_mean_speed_leg: f64,
-    /// The fastest planted step, units per second, and in leg lengths per second.
-    pub skating_max_speed: f64,
-    pub skating_max_speed_leg: f64,
-    /// The lowest lift of the foot over the clip, units: below 0 it sinks below its standing
-    /// height, above `plant_height · L` it never comes down to plant.
-    pub min_lift: f64,
+    /// The character's foot skating.
+    pub skating: Skating,
+    /// The same measured on the source's foot, in the character's space (module docs,
+    /// *Source skating*): what the clip itself drifts. `None` when the ankle is not mapped.
+    pub source_skating: Option<Skating>,
     /// Penetration of the foot's joints.
     pub penetration: Penetration,
     /// Penetration of its skin points ([`retarget_quality_with_skin`]); `None` otherwise.
@@ -386,6 +431,10 @@ fn validate(result: &Retargeted, source: &Motion, limbs: &[Limb], feet: &[Foot],
     if !result.axes.is_finite() {
         return Err(Error::invalid(ctx("result.axes"), "not finite"));
     }
+    // The source's feet are carried into the character's space by it (source skating).
+    if !(result.scale.is_finite() && result.scale > 0.0) {
+        return Err(Error::invalid(ctx("result.scale"), format!("{} is not a positive scale", result.scale)));
+    }
     let times: Vec<f64> = match &result.motion.times {
         Some(t) if t.len() != frames => return Err(Error::invalid(ctx("result.motion.times"), format!("{} times for {frames} frames", t.len()))),
         Some(t) => {
@@ -493,14 +542,21 @@ fn measure(result: &Retargeted, source: &Motion, limbs: &[Limb], feet: &[Foot], 
         .map(|(k, foot)| {
             // `leg` is Some whenever there are feet (leg_length errs otherwise).
             let leg = leg.unwrap_or(1.0);
-            let mut q = foot_quality(foot, &target_pos, nj, &rest_y, &times, floor, leg, options);
-            if let Some(skin) = skin {
+            let joints: Vec<usize> = std::iter::once(foot.ankle).chain(foot.toe).collect();
+            let standing: Vec<f64> = joints.iter().map(|&j| rest_y[j]).collect();
+            let lowest = target_pos.chunks_exact(nj).map(|p| joints.iter().map(|&j| p[j].y).fold(f64::MAX, f64::min));
+            let skin_penetration = skin.map(|skin| {
                 let s = &skin[k];
-                let np = s.len() / frames;
-                let lowest = s.chunks_exact(np).map(|frame| frame.iter().map(|p| p.y).fold(f64::MAX, f64::min));
-                q.skin_penetration = Some(penetration(lowest, floor, leg, options));
+                let lowest = s.chunks_exact(s.len() / frames).map(|frame| frame.iter().map(|p| p.y).fold(f64::MAX, f64::min));
+                penetration(lowest, floor, leg, options)
+            });
+            FootQuality {
+                label: foot.label.clone(),
+                skating: skating(&target_pos, nj, &joints, &standing, &times, leg, options),
+                source_skating: source_skating(result, foot, &source_pos, ns, &times, leg, options),
+                penetration: penetration(lowest, floor, leg, options),
+                skin_penetration,
             }
-            q
         })
         .collect();
     let bone_direction = bone_agreement(result, source, options);
@@ -530,8 +586,9 @@ fn limb_quality(label: &str, target: &[f64], source: &[f64]) -> LimbQuality {
 /// Penetration from the lowest height of a foot per frame.
 fn penetration(lowest: impl Iterator<Item = f64>, floor: f64, leg: f64, options: &QualityOptions) -> Penetration {
     let tolerance = options.penetration_tolerance * leg;
-    let (mut max, mut worst_frame, mut frames) = (0.0, 0, 0);
+    let (mut max, mut worst_frame, mut frames, mut lowest_y) = (0.0, 0, 0, f64::MAX);
     for (f, y) in lowest.enumerate() {
+        lowest_y = lowest_y.min(y);
         let depth = (floor - y).max(0.0);
         if depth > max {
             (max, worst_frame) = (depth, f);
@@ -540,55 +597,79 @@ fn penetration(lowest: impl Iterator<Item = f64>, floor: f64, leg: f64, options:
             frames += 1;
         }
     }
-    Penetration { max, max_leg: max / leg, worst_frame, frames }
+    Penetration { max, max_leg: max / leg, worst_frame, frames, lowest: lowest_y - floor }
 }
 
-/// Skating, lift and joint penetration of one foot (module docs), from the character's posed
-/// joint positions `pos` `[F·J]`, rest heights `rest_y` `[J]` and frame times `times` `[F]`.
-#[allow(clippy::too_many_arguments)]
-fn foot_quality(foot: &Foot, pos: &[DVec3], nj: usize, rest_y: &[f64], times: &[f64], floor: f64, leg: f64, options: &QualityOptions) -> FootQuality {
-    let joints: Vec<usize> = std::iter::once(foot.ankle).chain(foot.toe).collect();
+/// Skating of a foot (module docs) whose joints `joints` (ankle first) have positions `pos`
+/// `[F·N]` frame-major and standing heights `standing` (one per joint of `joints`), at frame
+/// times `times` `[F]`, with thresholds in leg lengths `leg`.
+fn skating(pos: &[DVec3], n: usize, joints: &[usize], standing: &[f64], times: &[f64], leg: f64, options: &QualityOptions) -> Skating {
     let frames = times.len();
-    let at = |f: usize, j: usize| pos[f * nj + j];
+    let at = |f: usize, j: usize| pos[f * n + j];
     // Contact joint and lift per frame; ties go to the ankle (listed first).
     let contact: Vec<(usize, f64)> = (0..frames)
-        .map(|f| joints.iter().map(|&j| (j, at(f, j).y - rest_y[j])).fold((foot.ankle, f64::MAX), |a, b| if b.1 < a.1 { b } else { a }))
+        .map(|f| joints.iter().zip(standing).map(|(&j, &h0)| (j, at(f, j).y - h0)).fold((joints[0], f64::MAX), |a, b| if b.1 < a.1 { b } else { a }))
         .collect();
     let low: Vec<bool> = contact.iter().map(|&(_, h)| h <= options.plant_height * leg).collect();
     let speed_limit = options.plant_speed * leg;
     let mut planted = vec![false; frames];
     let (mut steps, mut seconds, mut drift, mut max_speed) = (0, 0.0, 0.0, 0.0f64);
+    // The plant under way: the vector sum of its steps' displacements.
+    let (mut plant, mut plants, mut slide): (Option<DVec3>, usize, f64) = (None, 0, 0.0);
     for f in 1..frames {
+        // The contact joint of the later frame, at both frames: the drift of one point, even
+        // where the contact passes from heel to toe between the two.
         let k = contact[f].0;
-        let d = (at(f, k) - at(f - 1, k)).with_y(0.0).length();
+        let step = (at(f, k) - at(f - 1, k)).with_y(0.0);
         let dt = times[f] - times[f - 1];
-        let speed = d / dt;
+        let speed = step.length() / dt;
         if low[f - 1] && low[f] && speed <= speed_limit {
             steps += 1;
             seconds += dt;
-            drift += d;
+            drift += step.length();
             max_speed = max_speed.max(speed);
             planted[f - 1] = true;
             planted[f] = true;
+            plant = Some(plant.unwrap_or(DVec3::ZERO) + step);
+        } else if let Some(net) = plant.take() {
+            plants += 1;
+            slide += net.length();
         }
     }
+    if let Some(net) = plant {
+        plants += 1;
+        slide += net.length();
+    }
     let mean_speed = if seconds > 0.0 { drift / seconds } else { 0.0 };
-    let lowest = (0..frames).map(|f| joints.iter().map(|&j| at(f, j).y).fold(f64::MAX, f64::min));
-    FootQuality {
-        label: foot.label.clone(),
+    Skating {
         planted_frames: planted.iter().filter(|&&p| p).count(),
         planted_steps: steps,
         planted_seconds: seconds,
-        skating_drift: drift,
-        skating_drift_leg: drift / leg,
-        skating_mean_speed: mean_speed,
-        skating_mean_speed_leg: mean_speed / leg,
-        skating_max_speed: max_speed,
-        skating_max_speed_leg: max_speed / leg,
+        plants,
+        drift,
+        drift_leg: drift / leg,
+        mean_speed,
+        mean_speed_leg: mean_speed / leg,
+        max_speed,
+        max_speed_leg: max_speed / leg,
+        slide,
+        slide_leg: slide / leg,
         min_lift: contact.iter().map(|&(_, h)| h).fold(f64::MAX, f64::min),
-        penetration: penetration(lowest, floor, leg, options),
-        skin_penetration: None,
     }
+}
+
+/// The source's skating for a character foot (module docs, *Source skating*): its mapped
+/// ankle and toe joints, carried into the character's space as the retarget carries the hips
+/// (`s·A·q`), standing at their lowest over the clip. `source_pos` `[F·S]`.
+fn source_skating(result: &Retargeted, foot: &Foot, source_pos: &[DVec3], ns: usize, times: &[f64], leg: f64, options: &QualityOptions) -> Option<Skating> {
+    let mapped = |j: usize| result.mapping.iter().find(|&&(t, _)| t == j).map(|&(_, i)| i);
+    let ankle = mapped(foot.ankle)?;
+    let joints: Vec<usize> = std::iter::once(ankle).chain(foot.toe.and_then(mapped).filter(|&i| i != ankle)).collect();
+    // Only the foot's joints are carried over, as [F·N] with N = joints.len().
+    let carried: Vec<DVec3> = source_pos.chunks_exact(ns).flat_map(|frame| joints.iter().map(|&i| result.scale * (result.axes * frame[i]))).collect();
+    let n = joints.len();
+    let standing: Vec<f64> = (0..n).map(|k| carried.iter().skip(k).step_by(n).map(|p| p.y).fold(f64::MAX, f64::min)).collect();
+    Some(skating(&carried, n, &(0..n).collect::<Vec<_>>(), &standing, times, leg, options))
 }
 
 /// Summary of [`bone_direction_cosines`]; `None` without mapped bones.
@@ -616,7 +697,8 @@ mod tests {
     use crate::skeleton::Skeleton;
     use glam::{DMat4, DQuat};
 
-    const FPS: f64 = 30.0;
+    /// Film rate: 1 cm per frame is 0.24 m/s, a planted slide (0.27 leg lengths per second).
+    const FPS: f64 = 24.0;
 
     /// A leg: root (pelvis) → hip → knee → ankle → toe; thigh and shin 0.45 m each, the ankle
     /// 0.08 m above the floor y = 0 at rest, the toe 0.12 m ahead of it at 0.03 m.
@@ -689,29 +771,46 @@ mod tests {
         let m = leg_motion(&frames);
         let q = retarget_quality(&own(&m), &m, &[knee()], &[foot()], 0.0, &QualityOptions::default()).unwrap();
         assert!((q.leg_length.unwrap() - 0.9).abs() < 1e-12);
-        let f = &q.feet[0];
+        let f = &q.feet[0].skating;
         assert_eq!((f.planted_frames, f.planted_steps), (10, 9));
-        assert!((f.skating_drift - 0.09).abs() < 1e-12, "{}", f.skating_drift);
+        assert!((f.drift - 0.09).abs() < 1e-12, "{}", f.drift);
         assert!((f.planted_seconds - 9.0 / FPS).abs() < 1e-12);
-        assert!((f.skating_mean_speed - 0.3).abs() < 1e-9 && (f.skating_max_speed - 0.3).abs() < 1e-9);
-        assert!((f.skating_mean_speed_leg - 0.3 / 0.9).abs() < 1e-9 && (f.skating_drift_leg - 0.1).abs() < 1e-12);
+        assert!((f.mean_speed - 0.24).abs() < 1e-9 && (f.max_speed - 0.24).abs() < 1e-9);
+        assert!((f.mean_speed_leg - 0.24 / 0.9).abs() < 1e-9 && (f.drift_leg - 0.1).abs() < 1e-12);
+        // One plant, sliding straight: the slide is the drift.
+        assert!(f.plants == 1 && (f.slide - 0.09).abs() < 1e-12 && (f.slide_leg - 0.1).abs() < 1e-12, "{f:?}");
         assert!(f.min_lift.abs() < 1e-12);
-        assert_eq!(f.penetration, Penetration { max: 0.0, max_leg: 0.0, worst_frame: 0, frames: 0 });
+        // The source is the clip itself, standing where its feet come lowest: the same figures.
+        let s = q.feet[0].source_skating.unwrap();
+        assert!((s.drift - f.drift).abs() < 1e-12 && s.planted_steps == f.planted_steps && s.min_lift.abs() < 1e-12, "{s:?}");
+        let p = q.feet[0].penetration;
+        assert!(p.max == 0.0 && p.frames == 0 && (p.lowest - 0.03).abs() < 1e-12, "{p:?}");
         // The knee is straight on both: no error.
         assert!(q.limbs[0].max_abs_error_deg < 1e-9 && q.bone_direction.is_none());
     }
 
     #[test]
+    fn jitter_drifts_but_does_not_slide() {
+        // A planted foot shaking 4 mm back and forth along X: 10 steps of 4 mm, back where it
+        // landed.
+        let frames: Vec<(DVec3, f64)> = (0..11).map(|f| (DVec3::new(0.004 * (f % 2) as f64, 0.98, 0.0), 0.0)).collect();
+        let m = leg_motion(&frames);
+        let f = retarget_quality(&own(&m), &m, &[knee()], &[foot()], 0.0, &QualityOptions::default()).unwrap().feet[0].skating;
+        assert_eq!((f.planted_steps, f.plants), (10, 1));
+        assert!((f.drift - 0.04).abs() < 1e-12 && f.slide < 1e-12, "{f:?}");
+    }
+
+    #[test]
     fn a_fast_slide_is_not_planted_and_a_still_foot_does_not_skate() {
-        // 5 cm per frame at 30 fps: 1.5 m/s, above 0.5 leg lengths (0.45 m/s) per second.
+        // 5 cm per frame at 24 fps: 1.2 m/s, above 0.3 leg lengths (0.27 m/s) per second.
         let fast: Vec<(DVec3, f64)> = (0..10).map(|f| (DVec3::new(0.05 * f as f64, 0.98, 0.0), 0.0)).collect();
         let m = leg_motion(&fast);
-        let f = &retarget_quality(&own(&m), &m, &[knee()], &[foot()], 0.0, &QualityOptions::default()).unwrap().feet[0];
-        assert_eq!((f.planted_frames, f.skating_drift, f.skating_mean_speed), (0, 0.0, 0.0));
+        let f = &retarget_quality(&own(&m), &m, &[knee()], &[foot()], 0.0, &QualityOptions::default()).unwrap().feet[0].skating;
+        assert_eq!((f.planted_frames, f.drift, f.mean_speed), (0, 0.0, 0.0));
         let still: Vec<(DVec3, f64)> = (0..10).map(|_| (DVec3::new(0.3, 0.98, -0.2), 0.0)).collect();
         let m = leg_motion(&still);
-        let f = &retarget_quality(&own(&m), &m, &[knee()], &[foot()], 0.0, &QualityOptions::default()).unwrap().feet[0];
-        assert_eq!((f.planted_frames, f.skating_drift), (10, 0.0));
+        let f = &retarget_quality(&own(&m), &m, &[knee()], &[foot()], 0.0, &QualityOptions::default()).unwrap().feet[0].skating;
+        assert_eq!((f.planted_frames, f.drift), (10, 0.0));
     }
 
     #[test]
@@ -722,8 +821,8 @@ mod tests {
         let q = retarget_quality(&own(&m), &m, &[], &[foot()], 0.0, &QualityOptions { leg_length: Some(0.9), ..Default::default() }).unwrap();
         let p = q.feet[0].penetration;
         assert!((p.max - 0.05).abs() < 1e-12 && p.worst_frame == 2 && p.frames == 4, "{p:?}");
-        assert!((p.max_leg - 0.05 / 0.9).abs() < 1e-12);
-        assert!((q.feet[0].min_lift + 0.08).abs() < 1e-12);
+        assert!((p.max_leg - 0.05 / 0.9).abs() < 1e-12 && (p.lowest + 0.05).abs() < 1e-12);
+        assert!((q.feet[0].skating.min_lift + 0.08).abs() < 1e-12);
     }
 
     #[test]
