@@ -1,13 +1,14 @@
-//! Floor contact (module docs of [`super`], step 6b): after the ground offset, the root is
+//! Floor contact (module docs of [`super`], step 7): after the ground offset, the root is
 //! raised per frame just enough that no point of the feet goes below the rest floor, smoothed
 //! over time so that it does not pop.
 //!
-//! The points of the feet are the bind-pose skin vertices that follow the foot bones (at least
-//! half their weight on a floor bone's joint or its descendants, the toes), skinned exactly as
-//! the mesh is (linear blend of the retarget's skinning transforms); a character without
-//! weights uses the floor bones' joints. The rest floor is the lowest of those points in the
-//! bind pose. Rigs without a ball-of-foot joint (CesiumMan) need it: their rigid forefoot tips
-//! into the floor when the walk rolls over the toes.
+//! The points of the feet are the bind-pose skin vertices that follow the feet (at least half
+//! their weight on a floor bone's first joint, a toeless foot, or their descendants, the
+//! toes), skinned exactly as the mesh is (linear blend of the retarget's skinning
+//! transforms); a character without weights uses those joints. The rest floor is the lowest of
+//! those points in the bind pose. Rigs without a ball-of-foot joint (CesiumMan, Quaternius's
+//! toeless IK feet) need it: their rigid forefoot tips into the floor when the walk rolls over
+//! the toes, or the motion kneels on pointed feet.
 
 use glam::DMat4;
 
@@ -27,7 +28,8 @@ pub(crate) struct FootPoints {
 }
 
 impl FootPoints {
-    /// The points of the feet whose floor bones start at the character joints `feet`.
+    /// The points of the feet at the character joints `feet` (floor bones' first joints and
+    /// toeless feet) and below them.
     /// Validates the character's weights against its mesh and skeleton.
     pub(crate) fn new(character: &Character, feet: &[usize]) -> Result<FootPoints> {
         if feet.is_empty() {
