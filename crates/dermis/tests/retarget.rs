@@ -7,9 +7,9 @@ use dermis::character::procedural::procedural_character;
 use dermis::character::{load_makehuman, read_gltf, Character};
 use dermis::motion::{read_acclaim, read_bvh, AcclaimOptions, Motion};
 use dermis::retarget::presets::{best_preset, find_joint};
-use dermis::retarget::{auto_joint_map, bone_direction_cosines, retarget, retarget_with_options, RetargetOptions};
+use dermis::retarget::{auto_joint_map, bone_direction_cosines, retarget, retarget_with_options, JointMap, RetargetOptions};
 use dermis::weights::Weights;
-use glam::DMat4;
+use glam::{DMat4, DVec3};
 
 fn characters() -> Vec<Character> {
     let mh = load_makehuman(
@@ -201,3 +201,113 @@ fn walking_feet_stay_on_the_floor() {
     assert!(failures.is_empty(), "{failures:#?}");
 }
 
+
+/// CMU's BVH skeleton (131_01) onto Quaternius's humanoid armature (Knight, Platformer
+/// Character), by hand: `Body` carries the legs and is the hips; `Hips`, a stub below it that
+/// carries the spine, and the fingers are left out; the feet hang from the root (IK), not from
+/// the shins. `hand` names the hand joint (`Palm` on the Knight, `Fist` on the Platformer).
+fn quaternius_map(hand: &str) -> JointMap {
+    let mut pairs: Vec<(String, String)> = [("Body", "Hips"), ("Abdomen", "Chest"), ("Torso", "Chest2"), ("Neck", "Neck"), ("Head", "Head")].map(|(a, b)| (a.to_string(), b.to_string())).to_vec();
+    for (side, cmu) in [("L", "Left"), ("R", "Right")] {
+        for (joint, source) in [("Shoulder", "Collar"), ("UpperArm", "Shoulder"), ("LowerArm", "Elbow"), (hand, "Wrist"), ("UpperLeg", "Hip"), ("LowerLeg", "Knee"), ("Foot", "Ankle")] {
+            pairs.push((format!("{joint}.{side}"), format!("{cmu}{source}")));
+        }
+    }
+    JointMap { pairs, source: "test: Quaternius by hand".into() }
+}
+
+fn quaternius(file: &str) -> Character {
+    read_gltf(common::data_file(&format!("characters/corpus/{file}"))).unwrap().character
+}
+
+fn joint(c: &Character, name: &str) -> usize {
+    c.skeleton.index_of(name).unwrap_or_else(|| panic!("{}: no joint {name}", c.name))
+}
+
+/// The Knight's armature is scaled 100 (folded into its root joint `Bone`, whose children's
+/// translations are in hundredths): retargeted from a CMU walk, every bone still points
+/// along the source's.
+#[test]
+fn a_character_scaled_100_at_its_root_retargets() {
+    let walk = read_bvh(common::data_file("mocap/bvh/131_01.bvh")).unwrap().motion;
+    let knight = quaternius("quaternius_knight/KnightCharacter.glb");
+    let (s, _, _) = knight.skeleton.rest_local[joint(&knight, "Bone")].to_scale_rotation_translation();
+    assert!((s - DVec3::splat(100.0)).abs().max_element() < 0.01, "the Knight's root is scaled {s}");
+    let r = retarget(&walk, &knight, &quaternius_map("Palm")).unwrap();
+    assert!(r.world.iter().chain(&r.skinning).all(|m| m.is_finite()));
+    assert_eq!(knight.skeleton.names[r.hips], "Body");
+    let cos = bone_direction_cosines(&r, &walk);
+    let worst = cos.iter().copied().fold(1.0, f64::min);
+    eprintln!("131_01 -> Knight: {} bones, scale {:.4}, worst cosine {worst:.6}", r.bones.len(), r.scale);
+    // Every mapped joint but the head, hands and feet (no mapped joint beyond them) starts one.
+    assert_eq!(r.bones.len(), 14);
+    assert!(worst >= 0.99, "worst cosine {worst}");
+    // The output keeps the root's scale; the hips' translation is in its hundredths.
+    let nt = knight.skeleton.len();
+    let f = walk.num_frames() / 2;
+    let (s, _, _) = r.motion.local[f * nt + joint(&knight, "Bone")].to_scale_rotation_translation();
+    assert!((s - DVec3::splat(100.0)).abs().max_element() < 0.01, "{s}");
+    let body = joint(&knight, "Body");
+    let from_bone = r.world[f * nt + body].w_axis.truncate() - r.world[f * nt + joint(&knight, "Bone")].w_axis.truncate();
+    let ratio = from_bone.length() / r.motion.local[f * nt + body].w_axis.truncate().length();
+    assert!((ratio - 100.0).abs() < 0.01, "world / local hips offset {ratio}");
+}
+
+/// IK feet (Knight, Platformer Character: `Foot.L` under the root, the shin with no joint
+/// below it) are placed at their shins' posed bone ends in every frame of a CMU walk, and
+/// stay on the floor.
+#[test]
+fn ik_feet_stand_at_their_shins_ends() {
+    let walk = read_bvh(common::data_file("mocap/bvh/131_01.bvh")).unwrap().motion;
+    for (file, hand) in [("quaternius_knight/KnightCharacter.glb", "Palm"), ("quaternius_platformer_character/Character.glb", "Fist")] {
+        let c = quaternius(file);
+        let r = retarget(&walk, &c, &quaternius_map(hand)).unwrap();
+        assert!(r.skinning.iter().all(|m| m.is_finite()), "{file}: NaN");
+        let nt = c.skeleton.len();
+        let rest = c.skeleton.rest_world();
+        let p0: Vec<DVec3> = rest.iter().map(|m| m.w_axis.truncate()).collect();
+        let rot = |m: &DMat4| m.to_scale_rotation_translation().1;
+        let mut worst_gap: f64 = 0.0;
+        for side in ["L", "R"] {
+            let [thigh, shin, foot] = ["UpperLeg", "LowerLeg", "Foot"].map(|n| joint(&c, &format!("{n}.{side}")));
+            assert_eq!(c.skeleton.parents[foot], c.skeleton.parents[joint(&c, "Body")], "{file}: Foot.{side} hangs from the root");
+            let leg = (p0[shin] - p0[thigh]).length() + (p0[foot] - p0[shin]).length();
+            let b = r.bones.iter().find(|b| b.joint == shin).unwrap_or_else(|| panic!("{file}: LowerLeg.{side} has no bone"));
+            assert!(b.linked && b.child == foot, "{file}: {b:?}");
+            for f in 0..walk.num_frames() {
+                let w = &r.world[f * nt..(f + 1) * nt];
+                let end = w[shin].w_axis.truncate() + rot(&w[shin]) * rot(&rest[shin]).inverse() * (p0[foot] - p0[shin]);
+                worst_gap = worst_gap.max((w[foot].w_axis.truncate() - end).length() / leg);
+            }
+            // The feet walk with the body: not left at the root's rest place.
+            let travel = |j: usize| (r.world[(walk.num_frames() - 1) * nt + j].w_axis.truncate() - r.world[j].w_axis.truncate()).with_y(0.0).length();
+            assert!(travel(foot) > 0.8 * travel(r.hips) && travel(r.hips) > 2.0 * leg, "{file}: Foot.{side} travels {:.3}, the hips {:.3}", travel(foot), travel(r.hips));
+        }
+        assert!(worst_gap <= 0.01, "{file}: a foot is {:.3}% of the leg from its shin's end", 100.0 * worst_gap);
+        // Sinking: the lowest point of the skinned feet (the vertices with at least half their
+        // weight on a foot) against the floor the mesh stands on at rest. (131_01 kneels at
+        // frame 384: the Platformer's fat knee goes under, as the source's knee touches down.)
+        let leg = (p0[joint(&c, "LowerLeg.L")] - p0[joint(&c, "UpperLeg.L")]).length() + (p0[joint(&c, "Foot.L")] - p0[joint(&c, "LowerLeg.L")]).length();
+        let floor = c.mesh.positions.iter().map(|p| p.y as f64).fold(f64::MAX, f64::min);
+        let feet = [joint(&c, "Foot.L"), joint(&c, "Foot.R")];
+        let w = c.weights.as_ref().unwrap();
+        let on_feet = |v: usize| {
+            let (idx, val) = w.vertex(v);
+            idx.iter().zip(val).filter(|(j, _)| feet.contains(&(**j as usize))).map(|(_, &x)| x).sum::<f32>() >= 0.5
+        };
+        let foot_vertices: Vec<usize> = (0..c.mesh.positions.len()).filter(|&v| on_feet(v)).collect();
+        assert!(foot_vertices.len() > 20, "{file}: {} foot vertices", foot_vertices.len());
+        let mut sink = f64::MIN;
+        for k in r.skinning.chunks_exact(nt) {
+            for &v in &foot_vertices {
+                let (idx, val) = w.vertex(v);
+                let y: f64 = idx.iter().zip(val).map(|(&j, &x)| x as f64 * k[j as usize].transform_point3(c.mesh.positions[v].as_dvec3()).y).sum();
+                sink = sink.max(floor - y);
+            }
+        }
+        let cos = bone_direction_cosines(&r, &walk).into_iter().fold(1.0, f64::min);
+        eprintln!("131_01 -> {file}: feet within {:.2e} of the leg from the shins' ends, deepest sink {:+.2}% of the leg, worst cosine {cos:.6}", worst_gap, 100.0 * sink / leg);
+        assert!(sink <= 0.03 * leg, "{file}: the mesh sinks {:.2}% of the leg below the floor", 100.0 * sink / leg);
+        assert!(cos >= 0.99, "{file}: worst cosine {cos}");
+    }
+}
