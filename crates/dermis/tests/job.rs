@@ -95,7 +95,7 @@ fn bad_options_are_refused_before_any_stage() {
     let few = dermis::weights::Weights::new(1, vec![0; 3], vec![1.0; 3], character.skeleton.len()).unwrap();
     assert!(err(AnimateOptions { weights: WeightSource::Given(few), ..Default::default() }).contains("cover 3 vertices"));
     assert!(err(AnimateOptions { centres: Some(vec![[0.0; 3]; 2]), ..Default::default() }).contains("'cor'"));
-    let map = dermis::retarget::JointMap { pairs: vec![("nope".into(), "Hips".into())], source: "user".into() };
+    let map = dermis::retarget::JointMap::user(vec![("nope".into(), "Hips".into())]);
     let e = animate(&character, &motion, &AnimateOptions { map: Some(map), ..Default::default() }, None).unwrap_err();
     assert!(matches!(e, dermis::Error::Retarget { .. }), "{e}");
 }

@@ -131,7 +131,7 @@ use crate::skeleton::{forward_kinematics, Skeleton};
 
 pub use contact::CONTACT_SMOOTHING_S;
 pub use map::{character_roles, joint_map_for, joint_map_json, motion_roles, pair_roles, parse_joint_map, read_joint_map, JointMap, MappedRole, LOW_CONFIDENCE};
-pub use quality::{flexion_angles, foot_skin_points, retarget_quality, retarget_quality_with_skin, BoneAgreement, Foot, FootQuality, Limb, LimbQuality, Penetration, QualityOptions, RetargetQuality, Skating};
+pub use quality::{flexion_angles, foot_skin_points, limbs_and_feet, measure_retarget, rest_floor, retarget_quality, retarget_quality_with_skin, BoneAgreement, Foot, FootQuality, Limb, LimbQuality, Penetration, QualityOptions, RetargetQuality, Skating};
 
 /// A primary bone: character joints `(joint, child)` driven by motion joints `(joint, child)`.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -76,6 +76,7 @@ use super::{bone_direction_cosines, Retargeted};
 use crate::character::Character;
 use crate::error::{Error, Result};
 use crate::motion::{check_times, Motion};
+use crate::skeleton::roles::{Role, Roles, Side};
 
 /// A three-joint limb, e.g. a knee: (thigh, shin, foot) joints on the character (`target`) and
 /// on the source (`source`). Flexion is the angle at the middle joint.
@@ -890,5 +891,55 @@ mod tests {
         assert!(foot_skin_points(&none, &skinning, &foot()).unwrap_err().to_string().contains("no skin weights"));
         assert!(foot_skin_points(&c, &skinning, &Foot { ankle: 1, ..foot() }).is_ok());
         assert!(foot_skin_points(&c, &skinning, &Foot { ankle: 9, ..foot() }).is_err());
+    }
+}
+
+/// The limbs (knees: thigh, shin, foot; elbows: upper arm, forearm, hand) and feet (ankle,
+/// toe) that both skeletons' roles name, for [`retarget_quality`].
+pub fn limbs_and_feet(target: &Roles, source: &Roles) -> (Vec<Limb>, Vec<Foot>) {
+    let mut limbs = Vec::new();
+    let mut feet = Vec::new();
+    for side in [Side::Left, Side::Right] {
+        let word = if side == Side::Left { "left" } else { "right" };
+        for (label, roles) in [("knee", [Role::Thigh(side), Role::Shin(side), Role::Foot(side)]), ("elbow", [Role::UpperArm(side), Role::Forearm(side), Role::Hand(side)])] {
+            let t: Option<Vec<usize>> = roles.iter().map(|&r| target.joint(r)).collect();
+            let s: Option<Vec<usize>> = roles.iter().map(|&r| source.joint(r)).collect();
+            if let (Some(t), Some(s)) = (t, s) {
+                limbs.push(Limb { label: format!("{word}_{label}"), target: [t[0], t[1], t[2]], source: [s[0], s[1], s[2]] });
+            }
+        }
+        if let (Some(ankle), Some(_)) = (target.joint(Role::Foot(side)), source.joint(Role::Foot(side))) {
+            feet.push(Foot { label: format!("{word}_foot"), ankle, toe: target.joint(Role::Toe(side)) });
+        }
+    }
+    (limbs, feet)
+}
+
+/// The rest floor of a character: its lowest bind-pose vertex (its lowest rest joint without
+/// a mesh).
+pub fn rest_floor(character: &Character) -> f64 {
+    let mesh = character.mesh.positions.iter().filter(|p| p.is_finite()).map(|p| p.y as f64).fold(f64::MAX, f64::min);
+    if mesh < f64::MAX {
+        return mesh;
+    }
+    character.skeleton.rest_positions().iter().map(|p| p.y).fold(f64::MAX, f64::min)
+}
+
+/// Every measure of this module for a retargeted clip, on the limbs and feet the roles of
+/// both skeletons name ([`limbs_and_feet`]), penetration on the feet's skin where the
+/// character has weights, against its [`rest_floor`]. `None` when either skeleton's roles
+/// cannot be found (a non-biped retargeted by a user map) or no limb is shared.
+pub fn measure_retarget(result: &Retargeted, source: &Motion, character: &Character, options: &QualityOptions) -> Result<Option<RetargetQuality>> {
+    let (Ok(target), Ok(from)) = (super::character_roles(character), super::motion_roles(&source.skeleton)) else { return Ok(None) };
+    let (limbs, feet) = limbs_and_feet(&target, &from);
+    if limbs.is_empty() {
+        return Ok(None);
+    }
+    let floor = rest_floor(character);
+    if character.weights.is_some() {
+        let skin: Vec<Vec<DVec3>> = feet.iter().map(|f| foot_skin_points(character, &result.skinning, f)).collect::<Result<_>>()?;
+        retarget_quality_with_skin(result, source, &limbs, &feet, &skin, floor, options).map(Some)
+    } else {
+        retarget_quality(result, source, &limbs, &feet, floor, options).map(Some)
     }
 }
