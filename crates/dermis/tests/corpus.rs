@@ -78,6 +78,26 @@ impl Raw {
         m
     }
 
+    /// A skinned primitive's POSITIONs skinned as viewers do at the nodes' pose:
+    /// `Σ w · node_world[joint] · IBM[slot] · v` over JOINTS_0/WEIGHTS_0 (the mesh node's own
+    /// transform ignored, as glTF says).
+    fn skinned_at_nodes(&self, node: &Value, prim: &Value) -> Vec<DVec3> {
+        let skin = &self.json["skins"][node["skin"].as_u64().unwrap() as usize];
+        let joints: Vec<usize> = skin["joints"].as_array().unwrap().iter().map(|j| j.as_u64().unwrap() as usize).collect();
+        let ibm = self.rows(skin["inverseBindMatrices"].as_u64().unwrap());
+        let palette: Vec<DMat4> = joints.iter().zip(&ibm).map(|(&n, m)| self.world(n) * DMat4::from_cols_slice(m)).collect();
+        let attr = |name: &str| self.rows(prim["attributes"][name].as_u64().unwrap());
+        let (positions, slots, weights) = (attr("POSITION"), attr("JOINTS_0"), attr("WEIGHTS_0"));
+        positions
+            .iter()
+            .zip(slots.iter().zip(&weights))
+            .map(|(v, (slot, w))| {
+                let v = DVec3::new(v[0], v[1], v[2]);
+                (0..4).map(|k| palette[slot[k] as usize].transform_point3(v) * w[k]).sum::<DVec3>() / w.iter().sum::<f64>()
+            })
+            .collect()
+    }
+
     fn mesh_nodes(&self) -> Vec<&Value> {
         self.json["nodes"].as_array().unwrap().iter().filter(|n| n.get("mesh").is_some()).collect()
     }
@@ -144,9 +164,14 @@ fn every_mesh_node_of_every_corpus_file_is_loaded() {
     }
 }
 
+/// Files whose skins were bound in a frame turned as a whole from the nodes' pose: dermis
+/// rests them at the nodes' pose, where viewers skin them (Manny's bind lies on its back).
+const TURNED_BIND: &[&str] = &["characters/corpus/kaykit_manny/manny_med_mod.gltf"];
+
 /// `rest_world[j] · inverse_bind[j] = I`, and skinning at rest puts every vertex where the
 /// file shows it at its bind pose: `M · v`, `M` the mesh node's world transform (the frame
-/// the inverse bind matrices were taken in), `v` the stored POSITION.
+/// the inverse bind matrices were taken in), `v` the stored POSITION; for [`TURNED_BIND`]
+/// files, where viewers skin it at the nodes' pose.
 #[test]
 fn rest_skinning_reproduces_each_stored_mesh() {
     for &file in CORPUS.iter().filter(|f| !f.ends_with("Med_General.glb")) {
@@ -160,7 +185,11 @@ fn rest_skinning_reproduces_each_stored_mesh() {
         for (index, node) in r.json["nodes"].as_array().unwrap().iter().enumerate().filter(|(_, n)| n.get("mesh").is_some()) {
             let m = r.world(index);
             for p in r.json["meshes"][node["mesh"].as_u64().unwrap() as usize]["primitives"].as_array().unwrap() {
-                stored.extend(r.rows(p["attributes"]["POSITION"].as_u64().unwrap()).iter().map(|v| m.transform_point3(DVec3::new(v[0], v[1], v[2]))));
+                if TURNED_BIND.contains(&file) {
+                    stored.extend(r.skinned_at_nodes(node, p));
+                } else {
+                    stored.extend(r.rows(p["attributes"]["POSITION"].as_u64().unwrap()).iter().map(|v| m.transform_point3(DVec3::new(v[0], v[1], v[2]))));
+                }
             }
         }
         let lo = stored.iter().copied().fold(DVec3::INFINITY, DVec3::min);
@@ -186,6 +215,34 @@ fn a_bind_pose_that_differs_from_the_nodes_is_reported() {
     assert!(knight.warnings.iter().any(|w| w.contains("differ from the bind pose")), "{:?}", knight.warnings);
     let cesium = load("characters/cesiumman/CesiumMan.glb");
     assert!(!cesium.warnings.iter().any(|w| w.contains("bind pose")), "{:?}", cesium.warnings);
+}
+
+/// Manny's skin was bound lying on its back (its meshes sit under `Rig_Medium`, turned 90°
+/// about X, which the root joint turns back): the nodes' pose is the same bind turned as a
+/// whole, so it loads upright at the nodes' pose, as viewers show it, without the
+/// bind-vs-node warning.
+#[test]
+fn a_bind_turned_as_a_whole_rests_at_the_nodes_pose() {
+    let file = "characters/corpus/kaykit_manny/manny_med_mod.gltf";
+    let r = raw(&common::data_file(file));
+    let loaded = load(file);
+    let c = &loaded.character;
+    assert!(!loaded.warnings.iter().any(|w| w.contains("differ from the bind pose")), "{:?}", loaded.warnings);
+    assert!(loaded.warnings.iter().any(|w| w.contains("turned 90°")), "{:?}", loaded.warnings);
+    // Upright: its height along +Y, its feet on y = 0, its head above its feet.
+    let lo = c.mesh.positions.iter().fold(glam::Vec3::INFINITY, |a, p| a.min(*p));
+    let hi = c.mesh.positions.iter().fold(glam::Vec3::NEG_INFINITY, |a, p| a.max(*p));
+    let size = hi - lo;
+    assert!(size.y > 2.0 * size.z && size.y >= size.x && lo.y.abs() < 0.01 * size.y, "bounding box {lo} {hi}");
+    let rest = c.skeleton.rest_world();
+    let y = |name: &str| rest[c.skeleton.index_of(name).unwrap()].w_axis.y;
+    assert!(y("head") > y("hips") && y("hips") > y("foot.l") && y("foot.l") < 0.1 * size.y as f64);
+    // The rest pose is the nodes' pose, joint by joint.
+    let nodes = r.json["nodes"].as_array().unwrap();
+    for (j, name) in c.skeleton.names.iter().enumerate() {
+        let node = nodes.iter().position(|n| n["name"].as_str() == Some(name)).unwrap();
+        assert!(rest[j].abs_diff_eq(r.world(node), 1e-5), "{name}: rest {:?} vs node {:?}", rest[j], r.world(node));
+    }
 }
 
 #[test]

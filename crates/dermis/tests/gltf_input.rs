@@ -136,6 +136,44 @@ fn tip_angles(interpolation: &str) -> (f64, Vec<f64>) {
     (m.fps, angles)
 }
 
+/// The fixture with its mesh node under a node `turned` 90° about X (the bind frame of the
+/// inverse bind matrices, which are the fixture's own), and the tip joint's node moved
+/// `tip_up` metres up.
+fn turned_bind(tip_up: f64) -> dermis::character::Scene {
+    let (mut root, bin) = fixture(Enc::F32, "LINEAR");
+    let s = std::f64::consts::FRAC_1_SQRT_2;
+    root["nodes"].as_array_mut().unwrap().push(json!({"name": "turned", "rotation": [s, 0.0, 0.0, s], "children": [2]}));
+    root["scenes"] = json!([{"nodes": [0, 3]}]);
+    root["nodes"][1]["translation"] = json!([0.0, tip_up, 0.0]);
+    read(&with_data_uri(root, &bin)).unwrap()
+}
+
+#[test]
+fn a_bind_turned_as_a_whole_rests_at_the_nodes_pose() {
+    // Joint nodes upright, the skin bound under a node turned 90° about X: the bind pose is
+    // the nodes' pose turned by one rigid G = Rx(−90°) at every joint. The rest pose is the
+    // nodes' (tip 1 m up +Y) and the mesh is where viewers skin it, G·M·v = v, upright.
+    let scene = turned_bind(1.0);
+    assert!(scene.warnings.iter().any(|w| w.contains("turned 90° about (-1.00, 0.00, 0.00)")), "{:?}", scene.warnings);
+    assert!(!scene.warnings.iter().any(|w| w.contains("differ from the bind pose")), "{:?}", scene.warnings);
+    let c = &scene.character;
+    let rest = c.skeleton.rest_world();
+    assert!(rest[0].abs_diff_eq(glam::DMat4::IDENTITY, 1e-6) && rest[1].abs_diff_eq(glam::DMat4::from_translation(glam::DVec3::Y), 1e-6), "{rest:?}");
+    let stored = [glam::Vec3::ZERO, glam::Vec3::X, glam::Vec3::Y * 2.0];
+    for (p, q) in c.mesh.positions.iter().zip(stored) {
+        assert!((*p - q).length() < 1e-6, "{p} vs {q}");
+    }
+    for (w, ib) in rest.iter().zip(&c.inverse_bind) {
+        assert!((*w * *ib).abs_diff_eq(glam::DMat4::IDENTITY, 1e-6));
+    }
+    // Turned and moved joint by joint (the tip half a metre off): no one rigid turn, so the
+    // bind pose stays the rest pose (lying along +Z), with the warning.
+    let scene = turned_bind(1.5);
+    assert!(scene.warnings.iter().any(|w| w.contains("differ from the bind pose")), "{:?}", scene.warnings);
+    let tip = scene.character.skeleton.rest_world()[1].w_axis.truncate();
+    assert!((tip - glam::DVec3::Z).length() < 1e-6, "{tip}");
+}
+
 #[test]
 fn linear_step_and_cubic_spline_sample_as_the_spec_says() {
     let deg = |a: f64| a.to_degrees();

@@ -25,7 +25,10 @@
 //!   first mesh node using that skin: the frame its inverse bind matrices were taken in),
 //!   snapped to translation·rotation·scale (f32 matrices are orthonormal to ~1e-5), so that
 //!   `rest_world[j] · inverse_bind[j] = I`. Where the nodes' own TRS disagree (a file saved on
-//!   an animation frame), [`Scene::warnings`] says at how many joints and by how much;
+//!   an animation frame), [`Scene::warnings`] says at how many joints and by how much; where
+//!   they are the bind pose turned as a whole (one rigid transform at every joint: KayKit's
+//!   Manny lies on its back in its bind), the nodes' pose is the rest pose and the mesh is
+//!   turned with it, as viewers show the file, with a note saying so;
 //! * the **mesh** is every primitive of every mesh node, one [`Part`](crate::character::Part)
 //!   each, in node order, in the bind pose's world frame: a skinned node's vertices posed at
 //!   the bind pose by their own skin (`Σ w · bind[j] · IBM_s[j] · v`, which is `M_s · v` when

@@ -122,6 +122,14 @@ pub(super) struct Rig {
 /// modelled. (A skin no mesh uses takes `M_s` from its first joint: `rest_world · IBM`.) A
 /// skin without matrices binds at the nodes' rest pose. The skeleton's rest pose *is* that
 /// bind pose: `rest_local[j] = bind[parent]⁻¹ · bind[j]`, so `rest_world[j] · inverse_bind[j] = I`.
+///
+/// One exception: where the nodes' pose is the bind pose turned as a whole, the same rigid
+/// `G = node_world[j] · bind[j]⁻¹` for every joint ([`common_turn`]; KayKit's Manny: the
+/// meshes sit under a node turned 90° about X that the root joint turns back, so the bind
+/// lies on its back), the nodes' pose is the bind pose: `bind[j] = node_world[j]`. The mesh
+/// then comes out turned by `G` too, as viewers skin it (`Σ w · node_world[j] · IBM_s[j] · v`
+/// = `G · M_s · v`), and a note says by how much. Nodes that differ from the bind pose in any
+/// other way (a file saved on an animation frame) keep the bind pose, with a warning.
 /// Joints are ordered parents first (stable in first-listed order); a joint's parent is its
 /// nearest joint ancestor node.
 pub(super) fn build_rig(ctx: &Ctx, parents: &[Option<usize>], rest_world: &[DMat4], warnings: &mut Vec<String>) -> Result<Option<Rig>> {
@@ -175,6 +183,12 @@ pub(super) fn build_rig(ctx: &Ctx, parents: &[Option<usize>], rest_world: &[DMat
         }
         let ibm = ibm.unwrap_or_else(|| vec![DMat4::IDENTITY; nodes.len()]);
         skin_nodes.push((nodes, ibm));
+    }
+    if let Some(turn) = common_turn(&first_listed, &bind_of_node, rest_world) {
+        for (&n, bind) in bind_of_node.iter_mut() {
+            *bind = as_trs(rest_world[n]);
+        }
+        warnings.push(format!("the skins were bound in a frame {} from the nodes' pose; the rest pose is the nodes' (as viewers show the file), the mesh turned with it", describe_turn(&turn)));
     }
     // Parents first: by depth in the node tree, stable in first-listed order.
     let depth = |mut n: usize| {
@@ -246,21 +260,74 @@ fn read_inverse_binds(ctx: &Ctx, skin: &gltf::Skin, nj: usize) -> Result<Option<
     Ok(Some(m))
 }
 
+/// The size a pose is measured against: the diagonal of its joints' bounding box.
+fn pose_size<'a>(world: impl Iterator<Item = &'a DMat4>) -> f64 {
+    let (lo, hi) = world.map(|m| m.w_axis.truncate()).fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), p| (lo.min(p), hi.max(p)));
+    (hi - lo).length().max(1e-9)
+}
+
+/// How far apart two joint transforms are: the distance between their origins and the angle
+/// between their rotations (degrees).
+fn pose_difference(a: &DMat4, b: &DMat4) -> (f64, f64) {
+    let distance = (a.w_axis.truncate() - b.w_axis.truncate()).length();
+    let (_, ra, _) = a.to_scale_rotation_translation();
+    let (_, rb, _) = b.to_scale_rotation_translation();
+    (distance, ra.normalize().angle_between(rb.normalize()).to_degrees())
+}
+
+/// Whether two joint transforms count as the same pose: within 1e-4 of the pose's `size` and
+/// 0.1° (f32 files agree to about 1e-5).
+fn same_pose(a: &DMat4, b: &DMat4, size: f64) -> bool {
+    let (distance, angle) = pose_difference(a, b);
+    distance <= 1e-4 * size && angle <= 0.1
+}
+
+/// The one rigid transform `G` taking the bind pose onto the nodes' pose at every joint,
+/// `node_world[n] = G · bind[n]` for every joint node `n` (within [`same_pose`], the tolerance
+/// of the bind-vs-node warning), when it is not the identity; `None` when the nodes are the
+/// bind pose, or differ from it joint by joint.
+fn common_turn(joints: &[usize], bind_of_node: &HashMap<usize, DMat4>, rest_world: &[DMat4]) -> Option<DMat4> {
+    let &first = joints.first()?;
+    let (scale, r, t) = (rest_world[first] * bind_of_node[&first].inverse()).to_scale_rotation_translation();
+    if (scale - DVec3::ONE).abs().max_element() > 1e-4 {
+        return None;
+    }
+    let turn = DMat4::from_rotation_translation(r.normalize(), t);
+    let size = pose_size(joints.iter().map(|n| &bind_of_node[n]));
+    let turned = |n: &usize| turn * bind_of_node[n];
+    let all_turned = joints.iter().all(|n| same_pose(&rest_world[*n], &turned(n), size));
+    let all_bound = joints.iter().all(|n| same_pose(&rest_world[*n], &bind_of_node[n], size));
+    (all_turned && !all_bound).then_some(turn)
+}
+
+/// `turned 90° about (1.00, 0.00, 0.00)`, `moved 3.0 cm`, or both: a rigid transform in words
+/// (metres).
+fn describe_turn(turn: &DMat4) -> String {
+    let (_, r, t) = turn.to_scale_rotation_translation();
+    // The shorter way round (w ≥ 0): 90° about −X, not 270° about +X.
+    let r = if r.w < 0.0 { -r.normalize() } else { r.normalize() };
+    let (axis, angle) = r.to_axis_angle();
+    let mut parts = Vec::new();
+    if angle.to_degrees() >= 0.05 {
+        // Rounded first, and + 0.0 turns −0.00 into 0.00.
+        let c = |x: f64| (x * 100.0).round() / 100.0 + 0.0;
+        parts.push(format!("turned {:.0}° about ({:.2}, {:.2}, {:.2})", angle.to_degrees(), c(axis.x), c(axis.y), c(axis.z)));
+    }
+    if t.length() >= 0.0005 {
+        parts.push(format!("moved {:.1} cm", t.length() * 100.0));
+    }
+    parts.join(" and ")
+}
+
 /// A warning when the nodes' rest transforms are not the bind pose (a file saved on an
 /// animation frame): how many joints differ and the largest difference.
 fn bind_disagreement(rig: &Rig, rest_world: &[DMat4]) -> Option<String> {
-    let positions: Vec<DVec3> = rig.bind_world.iter().map(|m| m.w_axis.truncate()).collect();
-    let lo = positions.iter().copied().fold(DVec3::INFINITY, DVec3::min);
-    let hi = positions.iter().copied().fold(DVec3::NEG_INFINITY, DVec3::max);
-    let size = (hi - lo).length().max(1e-9);
+    let size = pose_size(rig.bind_world.iter());
     let (mut count, mut worst) = (0, (0.0f64, 0.0f64, 0usize));
     for (j, jn) in rig.joints.iter().enumerate() {
         let (node, bind) = (rest_world[jn.node], rig.bind_world[j]);
-        let distance = (node.w_axis.truncate() - bind.w_axis.truncate()).length();
-        let (_, rn, _) = node.to_scale_rotation_translation();
-        let (_, rb, _) = bind.to_scale_rotation_translation();
-        let angle = rn.normalize().angle_between(rb.normalize()).to_degrees();
-        if distance > 1e-4 * size || angle > 0.1 {
+        let (distance, angle) = pose_difference(&node, &bind);
+        if !same_pose(&node, &bind, size) {
             count += 1;
             if distance / size + angle / 180.0 > worst.0 / size + worst.1 / 180.0 {
                 worst = (distance, angle, j);
