@@ -92,14 +92,17 @@ fn cmu_clips_onto_every_humanoid() {
                 continue;
             }
             let q = measure_retarget(&r, clip, &c, &QualityOptions::default()).unwrap().expect("limbs");
-            let leg = q.leg_length.unwrap();
+            // A rig whose shins end the leg (no foot joint: the cyberpunk character's IK feet
+            // move no skin) has no knee to measure and no leg length.
+            let leg = q.leg_length.unwrap_or(f64::NAN);
             let knees: Vec<f64> = q.limbs.iter().filter(|l| l.label.ends_with("knee")).map(|l| l.mean_abs_error_deg).collect();
             let elbows: Vec<f64> = q.limbs.iter().filter(|l| l.label.ends_with("elbow")).map(|l| l.mean_abs_error_deg).collect();
             let sink = q.feet.iter().map(|f| f.skin_penetration.as_ref().unwrap_or(&f.penetration).max_leg).fold(0.0, f64::max);
-            let slide = q.feet.iter().map(|f| f.skating.slide_leg).fold(0.0, f64::max);
-            let source_slide = q.feet.iter().filter_map(|f| f.source_skating.as_ref()).map(|s| s.slide_leg).fold(0.0, f64::max);
+            let per_plant = |s: &dermis::retarget::Skating| if s.plants > 0 { s.slide_leg / s.plants as f64 } else { 0.0 };
+            let slide = q.feet.iter().map(|f| per_plant(&f.skating)).fold(0.0, f64::max);
+            let source_slide = q.feet.iter().filter_map(|f| f.source_skating.as_ref()).map(per_plant).fold(0.0, f64::max);
             eprintln!(
-                "{name:>16} -> {:<28} {:>2} pairs  knee err {:>5.2}°  elbow err {:>5.2}°  sink {:>5.2}% leg  slide {:>5.2}% leg (source {:>5.2}%)",
+                "{name:>16} -> {:<28} {:>2} pairs  knee err {:>5.2}°  elbow err {:>5.2}°  sink {:>5.2}% leg  slide {:>5.2}% leg per plant (source {:>5.2}%)",
                 c.name,
                 map.pairs.len(),
                 knees.iter().copied().fold(0.0, f64::max),
