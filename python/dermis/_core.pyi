@@ -645,6 +645,8 @@ LOW_CONFIDENCE: float
 
 def joint_map(motion: Motion, character: Character, mapping: dict[str, str | None] | str | os.PathLike[str] | None = None) -> dict[str, str]:
     """The joint map ``{character_joint: motion_joint}`` found from both skeletons' joint roles."""
+def retarget_quality(retargeted: Retargeted, motion: Motion, character: Character) -> dict[str, Any] | None:
+    """Flexion, foot skating, floor penetration and bone agreement of a retargeted clip."""
 def joint_roles(motion: Motion, character: Character, mapping: dict[str, str | None] | str | os.PathLike[str] | None = None) -> tuple[list[dict[str, Any]], list[str]]:
     """The joint map's rows (role, joints, confidence, evidence) and the inference's notes."""
 def weight_methods() -> list[str]:

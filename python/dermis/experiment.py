@@ -137,10 +137,12 @@ def skinning_entry(character, job, step: int = 1) -> dict:
     return metrics
 
 
-def motion_entry(character, jobs: dict[str, Any], fps: float, step: int = 1, span: tuple[int, int] | None = None) -> dict:
+def motion_entry(character, jobs: dict[str, Any], fps: float, step: int = 1, span: tuple[int, int] | None = None,
+                 source=None) -> dict:
     """A motion's part of the report from its jobs, one per skinning method (same map, weights
     and frames), measured every ``step``-th skinned frame. ``span``: the ``(start, stop)`` the
-    jobs were asked for (default: their first frame to one past their last)."""
+    jobs were asked for (default: their first frame to one past their last). ``source``: the
+    motion the jobs retargeted, for the retarget's quality (:func:`dermis.retarget_quality`)."""
     first = next(iter(jobs.values()))
     frames = first.frames[::step]
     # The step between measured frames of the clip: the job's own step times ``step``.
@@ -150,6 +152,7 @@ def motion_entry(character, jobs: dict[str, Any], fps: float, step: int = 1, spa
         "rig_seconds": first.timings.get("retarget", 0.0),
         "map_source": first.retargeted.map_source,
         "mapping": first.retargeted.mapping,
+        "retarget_quality": dermis.retarget_quality(first.retargeted, source, character) if source is not None else None,
         "frames": [start, stop, clip_step],
         "fps": float(fps),
         "skinning": {method: skinning_entry(character, job, step) for method, job in jobs.items()},
@@ -239,7 +242,7 @@ def evaluate(
                     start=sel.start, stop=sel.stop, step=max(1, frame_step),
                     centres=centres if method == "cor" else None,
                 )
-            motion_entries[mo.label] = motion_entry(character, jobs, mo.motion.fps, span=(sel.start, sel.stop))
+            motion_entries[mo.label] = motion_entry(character, jobs, mo.motion.fps, span=(sel.start, sel.stop), source=mo.motion)
         entries[ch.label] = character_entry(character, weights, default, motion_entries, centres_seconds)
     report, _ = write_report(entries, out_dir, html_name)
     return report

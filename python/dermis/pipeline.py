@@ -278,7 +278,7 @@ def animate(
             report = Path(report)
             weights_seconds = job.timings.get("weights", 0.0)
             w = {method: ev.weights_entry(character, job.weights, method, weights_seconds, max_influences)}
-            m = {"motion": ev.motion_entry(character, {skinning: job}, motion.fps, span=(sel.start, sel.stop))}
+            m = {"motion": ev.motion_entry(character, {skinning: job}, motion.fps, span=(sel.start, sel.stop), source=motion)}
             entry = ev.character_entry(character, w, method, m, job.timings.get("centres", 0.0))
             _, written = ev.write_report({character.name: entry}, report.parent, report.name)
             result.outputs["report"] = report

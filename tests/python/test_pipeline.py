@@ -246,24 +246,24 @@ def test_parse_frames():
 
 
 def test_animate_report_measures_what_was_made_with_the_users_map(tmp_path, data_dir):
-    """Regression: ``--report`` once retargeted again without the user's ``--map`` and failed on
-    a rig no preset matches. The report must measure the job that wrote the GLB: same map, same
-    frames, same animation."""
+    """Regression: ``--report`` once retargeted again without the user's ``--map``. The report
+    must measure the job that wrote the GLB: same map, same frames, same animation. (Joint
+    names no longer matter for the automatic map: it comes from the skeletons' structure.)"""
     cesium = dermis.load_character(data_dir / "characters" / "cesiumman" / "CesiumMan.glb")
     bvh = data_dir / "mocap" / "bvh" / "131_01.bvh"
     motion = dermis.load_motion(bvh)
-    preset_map = dermis.retarget(motion, cesium).mapping
-    # The same character with joint names no preset knows.
+    auto_map = dermis.retarget(motion, cesium).mapping
+    # The same character with meaningless joint names.
     names = [f"part{i:02d}" for i in range(len(cesium.skeleton))]
     renamed = dermis.Character("renamed", cesium.vertices, cesium.faces,
                                dermis.Skeleton(names, cesium.skeleton.parents, cesium.skeleton.rest_local),
                                inverse_bind=cesium.inverse_bind, weights=cesium.weights)
     char_path = tmp_path / "renamed.glb"
     dermis.save_gltf(char_path, renamed)
-    with pytest.raises(dermis.RetargetError, match="matches no built-in rig"):
-        dermis.retarget(motion, dermis.load_character(char_path))
     old_names = list(cesium.skeleton.names)
-    user_map = {names[old_names.index(c)]: m for c, m in preset_map.items()}
+    user_map = {names[old_names.index(c)]: m for c, m in auto_map.items()}
+    # Structure, not names: the renamed rig maps exactly as the original.
+    assert dermis.retarget(motion, dermis.load_character(char_path)).mapping == user_map
     map_path = tmp_path / "map.json"
     map_path.write_text(json.dumps(user_map))
 
@@ -276,7 +276,7 @@ def test_animate_report_measures_what_was_made_with_the_users_map(tmp_path, data
         assert str(written) in proc.stdout, f"{written} is not named in the summary"
     rep = json.loads(report.with_suffix(".json").read_text())
     entry = rep["characters"]["renamed"]["motions"]["motion"]
-    assert entry["map_source"] == "user"
+    assert entry["map_source"] == "roles + user"
     assert entry["mapping"] == user_map
     assert entry["frames"] == [0, 40, 1]
     # The GLB's animation is the job's retargeted motion, frame for frame.

@@ -215,6 +215,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(joint_map, m)?)?;
     m.add("LOW_CONFIDENCE", dermis::retarget::LOW_CONFIDENCE)?;
     m.add_function(wrap_pyfunction!(joint_roles, m)?)?;
+    m.add_function(wrap_pyfunction!(retarget_quality, m)?)?;
     Ok(())
 }
 
@@ -280,4 +281,64 @@ fn joint_map(motion: &PyMotion, character: &PyCharacter, mapping: Option<&Bound<
 fn joint_roles<'py>(py: Python<'py>, motion: &PyMotion, character: &PyCharacter, mapping: Option<&Bound<'py, PyAny>>) -> PyResult<(Vec<Bound<'py, PyDict>>, Vec<String>)> {
     let map = find_map(motion, character, mapping)?;
     Ok((role_rows(py, &map)?, map.notes.clone()))
+}
+
+/// How well a retargeted clip kept its source's motion, measured on the character: knee and
+/// elbow flexion against the source's, foot skating (planted feet that slide) beside the
+/// source's own, floor penetration of the feet's skin, bone-direction agreement. Lengths in
+/// the character's units and as shares of its leg length (``*_leg``).
+///
+/// Returns
+/// -------
+/// dict or None
+///     ``{"leg_length", "bone_direction": {"mean", "min", "aligned_share"}, "limbs": [{"label",
+///     "mean_abs_error_deg", "max_abs_error_deg", "mean_target_deg", "mean_source_deg"}],
+///     "feet": [{"label", "planted_frames", "plants", "slide_leg", "drift_leg_per_s",
+///     "source_slide_leg", "penetration_leg"}]}``; None when the roles of either skeleton
+///     cannot be found (a non-biped retargeted by a user map).
+#[pyfunction]
+fn retarget_quality<'py>(py: Python<'py>, retargeted: &PyRetargeted, motion: &PyMotion, character: &PyCharacter) -> PyResult<Option<Bound<'py, PyDict>>> {
+    let q = py.allow_threads(|| dermis::retarget::measure_retarget(&retargeted.inner, &motion.inner, &character.inner, &dermis::retarget::QualityOptions::default())).map_err(to_py_err)?;
+    let Some(q) = q else { return Ok(None) };
+    let d = PyDict::new(py);
+    d.set_item("leg_length", q.leg_length)?;
+    if let Some(b) = &q.bone_direction {
+        let bd = PyDict::new(py);
+        bd.set_item("mean", b.mean)?;
+        bd.set_item("min", b.min)?;
+        bd.set_item("aligned_share", b.aligned_share)?;
+        d.set_item("bone_direction", bd)?;
+    }
+    let limbs: Vec<Bound<'py, PyDict>> = q
+        .limbs
+        .iter()
+        .map(|l| {
+            let x = PyDict::new(py);
+            x.set_item("label", &l.label)?;
+            x.set_item("mean_abs_error_deg", l.mean_abs_error_deg)?;
+            x.set_item("max_abs_error_deg", l.max_abs_error_deg)?;
+            x.set_item("mean_target_deg", l.mean_target_deg)?;
+            x.set_item("mean_source_deg", l.mean_source_deg)?;
+            Ok(x)
+        })
+        .collect::<PyResult<_>>()?;
+    d.set_item("limbs", limbs)?;
+    let per_plant = |s: &dermis::retarget::Skating| if s.plants > 0 { s.slide_leg / s.plants as f64 } else { 0.0 };
+    let feet: Vec<Bound<'py, PyDict>> = q
+        .feet
+        .iter()
+        .map(|f| {
+            let x = PyDict::new(py);
+            x.set_item("label", &f.label)?;
+            x.set_item("planted_frames", f.skating.planted_frames)?;
+            x.set_item("plants", f.skating.plants)?;
+            x.set_item("slide_leg", per_plant(&f.skating))?;
+            x.set_item("drift_leg_per_s", f.skating.mean_speed_leg)?;
+            x.set_item("source_slide_leg", f.source_skating.as_ref().map(per_plant))?;
+            x.set_item("penetration_leg", f.skin_penetration.as_ref().unwrap_or(&f.penetration).max_leg)?;
+            Ok(x)
+        })
+        .collect::<PyResult<_>>()?;
+    d.set_item("feet", feet)?;
+    Ok(Some(d))
 }

@@ -77,8 +77,9 @@ fn the_humanoid_map_names_joints_and_turns_vrm0_to_face_z() {
     }
 }
 
-/// Joints named past every preset: only the file's humanoid map can pair them with CMU mocap,
-/// and the result equals retargeting the original CesiumMan by its preset.
+/// Joints with meaningless names: the file's humanoid map pairs them with CMU mocap, and the
+/// result equals retargeting the original CesiumMan; without the map the structure alone
+/// finds the same roles.
 #[test]
 fn retargeting_maps_through_the_humanoid_map() {
     let dir = tempfile::tempdir().unwrap();
@@ -89,11 +90,13 @@ fn retargeting_maps_through_the_humanoid_map() {
     for version in [0, 1] {
         let mut c = dermis::io::load_character(avatar(dir.path(), version, |_| {}), &Default::default()).unwrap().character;
         let got = animate(&c, &walk, &options, None).unwrap();
-        assert!(got.map.source.contains("humanoid map"), "{}", got.map.source);
+        assert!(got.map.roles.iter().any(|r| r.role == "thigh.L" && r.evidence.contains("VRM humanoid bone")), "{:?}", got.map.roles);
         let worst = got.posed.iter().zip(&expected.posed).map(|(a, b)| glam::Vec3::from(*a).distance(glam::Vec3::from(*b))).fold(0.0f32, f32::max);
-        assert!(worst < 1e-3, "VRM {version}: {worst} m from the preset-mapped CesiumMan");
+        assert!(worst < 1e-3, "VRM {version}: {worst} m from the role-mapped CesiumMan");
         c.humanoid.clear();
-        assert!(matches!(animate(&c, &walk, &options, None), Err(Error::Retarget { .. })), "without the map no preset fits");
+        let by_structure = animate(&c, &walk, &options, None).unwrap();
+        let worst = by_structure.posed.iter().zip(&expected.posed).map(|(a, b)| glam::Vec3::from(*a).distance(glam::Vec3::from(*b))).fold(0.0f32, f32::max);
+        assert!(worst < 1e-3, "VRM {version} without its map: {worst} m from CesiumMan");
     }
 }
 

@@ -52,4 +52,24 @@ def run(args: argparse.Namespace) -> int:
     dermis.save_gltf(args.output, character, animation=result.motion, weights=weights)
     print(f"{args.output}: {local.shape[0]} frames, {local.shape[1]} joints, map {result.map_source} "
           f"({len(result.mapping)} joints mapped), weights {method}")
+    print(quality_summary(dermis.retarget_quality(result, motion, character)))
     return 0
+
+
+def quality_summary(q: dict | None) -> str:
+    """The retarget's quality in a few lines: limbs' flexion against the source, feet."""
+    if q is None:
+        return "quality: not measured (the skeletons' roles are unknown)"
+    lines = ["quality (on the character; lengths in leg lengths):"]
+    for limb in q["limbs"]:
+        lines.append(f"  {limb['label']:<12} flexion {limb['mean_target_deg']:6.1f}° vs source {limb['mean_source_deg']:6.1f}°, "
+                     f"mean |error| {limb['mean_abs_error_deg']:.2f}°, max {limb['max_abs_error_deg']:.2f}°")
+    for foot in q["feet"]:
+        src = foot["source_slide_leg"]
+        lines.append(f"  {foot['label']:<12} {foot['plants']} plants, slide {100 * foot['slide_leg']:.2f}% per plant"
+                     + (f" (source {100 * src:.2f}%)" if src is not None else "")
+                     + f", below the floor {100 * foot['penetration_leg']:.2f}%")
+    if "bone_direction" in q:
+        b = q["bone_direction"]
+        lines.append(f"  bone directions: mean cosine {b['mean']:.4f}, min {b['min']:.4f}")
+    return "\n".join(lines)

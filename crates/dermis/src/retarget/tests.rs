@@ -255,8 +255,8 @@ fn bad_maps_and_motions_are_named() {
 fn roles_pair_cmu_joints_with_themselves() {
     let c = procedural_character();
     let map = joint_map_for(&c, &procedural_skeleton()).unwrap();
-    // Every joint but the palms (`lhand`, `rhand`: between the wrist and the fingers).
-    assert_eq!(map.pairs.len(), 29, "{:?}", map.pairs);
+    // Every joint, the palm (`lhand`) and fingers as the first finger joints.
+    assert_eq!(map.pairs.len(), 31, "{:?}", map.pairs);
     assert!(map.pairs.iter().all(|(a, b)| a == b));
 }
 
