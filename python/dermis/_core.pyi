@@ -9,6 +9,10 @@ import numpy.typing as npt
 
 __all__ = [
     "__version__",
+    "LOW_CONFIDENCE",
+    "joint_map",
+    "joint_roles",
+    "retarget_quality",
     "Error",
     "ParseError",
     "InvalidInputError",

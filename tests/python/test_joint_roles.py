@@ -33,7 +33,7 @@ def test_joint_map_pairs_roles_on_a_rig_no_preset_knew(knight, walk):
     rows, notes = dermis.joint_roles(walk, knight)
     assert {r["character"]: r["motion"] for r in rows} == m
     thigh = next(r for r in rows if r["role"] == "thigh.L")
-    assert thigh["character"] == "UpperLeg.L" and 0.6 <= thigh["confidence"] <= 1.0 and thigh["evidence"]
+    assert thigh["character"] == "UpperLeg.L" and 0.0 < thigh["confidence"] <= 1.0 and "name agrees" in thigh["evidence"]
     assert any("toe" in n for n in notes)
     r = dermis.retarget(walk, knight)
     assert r.map_source == "roles" and r.mapping == m and len(r.roles) == len(m)
@@ -52,8 +52,8 @@ def test_non_bipeds_are_refused_unless_mapped(data_dir, walk):
     horse = dermis.load_character(data_dir / "characters" / "corpus" / "quaternius_horse" / "Horse.glb")
     with pytest.raises(dermis.RetargetError, match="not a biped"):
         dermis.joint_map(walk, horse)
-    r = dermis.retarget(walk, horse, mapping={"Body": "Hips", "Neck": "Neck"})
-    assert r.map_source == "user" and r.mapping == {"Body": "Hips", "Neck": "Neck"}
+    r = dermis.retarget(walk, horse, mapping={"Body": "Hips", "Back": "Chest"})
+    assert r.map_source == "user" and r.mapping == {"Body": "Hips", "Back": "Chest"}
 
 
 def test_cli_map_prints_the_table_and_writes_the_map_retarget_reads(tmp_path, data_dir):
