@@ -532,7 +532,8 @@ fn body_plan(rig: &Rig, limbs: &[Pair]) -> std::result::Result<BodyPlan, String>
     Ok(plan)
 }
 
-/// Step 4: forward from the evidence; returns (forward, evidence text, confidence 0..1).
+/// Step 4's result: which way the skeleton faces, how sure the votes are (0.5..=1), and which
+/// evidence voted for it.
 struct Facing {
     forward: DVec3,
     confidence: f64,
@@ -1110,7 +1111,9 @@ fn fingers(rig: &Rig, hand: usize, s: Side, forward: DVec3) -> Vec<(Role, usize,
         }
     }
     let finger_like = |j: &usize| !matches!(rig.names[*j].word, Some(Word::Other));
-    let roots: Vec<usize> = if at == hand { rig.active_children(hand).collect() } else if rig.active_children(at).count() == 0 { rig.active_children(hand).collect() } else { rig.active_children(at).collect() };
+    // Fingers branch at `at`; a hand whose palm chain never branches (a mitten) is one finger.
+    let branch_at = if rig.active_children(at).count() == 0 { hand } else { at };
+    let roots: Vec<usize> = rig.active_children(branch_at).collect();
     let roots: Vec<usize> = roots.into_iter().filter(finger_like).collect();
     if roots.is_empty() {
         return Vec::new();
