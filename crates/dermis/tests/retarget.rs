@@ -4,7 +4,7 @@
 mod common;
 
 use dermis::character::procedural::procedural_character;
-use dermis::character::{load_makehuman, read_gltf, Character};
+use dermis::character::{read_gltf, Character};
 use dermis::motion::{read_acclaim, read_bvh, AcclaimOptions, Motion};
 use dermis::retarget::{bone_direction_cosines, character_roles, joint_map_for, retarget, retarget_with_options, JointMap, RetargetOptions};
 use dermis::skeleton::roles::Role;
@@ -13,12 +13,7 @@ use dermis::weights::Weights;
 use glam::{DMat4, DVec3};
 
 fn characters() -> Vec<Character> {
-    let mh = load_makehuman(
-        common::data_file("characters/makehuman/base.obj"),
-        common::data_file("characters/makehuman/default.mhskel"),
-        common::data_file("characters/makehuman/default_weights.mhw"),
-    )
-    .unwrap();
+    let mh = common::makehuman();
     let cesium = read_gltf(common::data_file("characters/cesiumman/CesiumMan.glb")).unwrap().character;
     vec![mh, cesium, procedural_character()]
 }

@@ -7,7 +7,7 @@ mod common;
 
 use dermis::character::procedural::procedural_character;
 use dermis::character::range_of_motion::range_of_motion;
-use dermis::character::{load_makehuman, read_gltf, Character};
+use dermis::character::{read_gltf, Character};
 use dermis::motion::{read_bvh, Motion};
 use dermis::retarget::JointMap;
 use dermis::retarget::{
@@ -240,12 +240,7 @@ fn a_motion_retargeted_onto_its_own_skeleton_keeps_its_flexion() {
 #[test]
 fn cmu_walk_onto_makehuman_cesiumman_and_procedural() {
     let walk = read_bvh(common::data_file("mocap/bvh/131_01.bvh")).unwrap().motion;
-    let mh = load_makehuman(
-        common::data_file("characters/makehuman/base.obj"),
-        common::data_file("characters/makehuman/default.mhskel"),
-        common::data_file("characters/makehuman/default_weights.mhw"),
-    )
-    .unwrap();
+    let mh = common::makehuman();
     let cesium = read_gltf(common::data_file("characters/cesiumman/CesiumMan.glb")).unwrap().character;
     for (c, rig) in [(mh, &MAKEHUMAN), (cesium, &CESIUMMAN), (procedural_character(), &CMU_ASF)] {
         let map = joint_map_for(&c, &walk.skeleton).unwrap();

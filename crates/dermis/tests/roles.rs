@@ -6,21 +6,9 @@ mod common;
 
 use dermis::character::Character;
 use dermis::io::{load_character, load_motion, CharacterOptions, MotionOptions};
+use dermis::retarget::map::deforming_joints;
 use dermis::skeleton::roles::{infer_roles, Role, RoleHints, Roles};
 use dermis::skeleton::Skeleton;
-
-/// Joints that carry skin weight.
-fn deforming(c: &Character) -> Vec<bool> {
-    let mut d = vec![false; c.skeleton.len()];
-    if let Some(w) = &c.weights {
-        for (&j, &x) in w.indices.iter().zip(&w.values) {
-            if x > 0.0 {
-                d[j as usize] = true;
-            }
-        }
-    }
-    d
-}
 
 fn character(path: &str) -> Character {
     load_character(common::data_file(path), &CharacterOptions::default()).unwrap_or_else(|e| panic!("{path}: {e}")).character
@@ -28,7 +16,7 @@ fn character(path: &str) -> Character {
 
 fn character_roles(path: &str) -> (Skeleton, dermis::Result<Roles>) {
     let c = character(path);
-    let d = deforming(&c);
+    let d = deforming_joints(&c);
     let r = infer_roles(&c.skeleton, &RoleHints { deforming: Some(&d), humanoid: &c.humanoid });
     (c.skeleton, r)
 }
@@ -198,7 +186,7 @@ fn roles_follow_structure_not_names_or_axes() {
 #[test]
 fn inference_is_fast() {
     let c = character("characters/corpus/quaternius_modular_women_witch/Witch.glb");
-    let d = deforming(&c);
+    let d = deforming_joints(&c);
     let hints = RoleHints { deforming: Some(&d), humanoid: &[] };
     let mut times = Vec::new();
     for _ in 0..21 {

@@ -649,7 +649,7 @@ pub fn infer_roles(skeleton: &Skeleton, hints: &RoleHints) -> Result<Roles> {
         let s = side_of(arms, m);
         let from = rig.p[chest];
         let path = rig.collapse(&rig.main_path(m, &|j| (rig.p[j] - from).length()));
-        let seg = label_arm(&rig, &path, lateral_axis(up, facing.forward), rig.p[pelvis]);
+        let seg = label_arm(&rig, &path, left, rig.p[pelvis]);
         let conf = side_conf * seg.margin;
         for (role, j, why) in seg.roles(s) {
             let agree = rig.names[j].word.is_some_and(|w| word_fits(role, w));
@@ -675,11 +675,6 @@ fn side_word(s: Side) -> &'static str {
 
 fn pair_text(rig: &Rig, q: &Pair) -> String {
     format!("'{}'/'{}'", rig.sk.names[q.members[0]], rig.sk.names[q.members[1]])
-}
-
-/// The horizontal axis across the body (towards the left).
-fn lateral_axis(up: DVec3, forward: DVec3) -> DVec3 {
-    up.cross(forward)
 }
 
 /// Whether a name's part word fits a role (evidence only).

@@ -49,3 +49,13 @@ pub fn glb(json: &serde_json::Value, bin: &[u8]) -> Vec<u8> {
     out.extend(bin);
     out
 }
+
+/// The MakeHuman base mesh with its skeleton and painted weights, from the shared data.
+pub fn makehuman() -> dermis::character::Character {
+    dermis::character::load_makehuman(
+        data_file("characters/makehuman/base.obj"),
+        data_file("characters/makehuman/default.mhskel"),
+        data_file("characters/makehuman/default_weights.mhw"),
+    )
+    .unwrap()
+}
